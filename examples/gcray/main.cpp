@@ -1,0 +1,64 @@
+// gcray command-line entry point: dispatches subcommands and maps exceptions to exit codes
+// (0 ok, 1 usage, 2 bad input, 3 device error).
+#include "examples/gcray/commands.hpp"
+
+#include "runtime/error.hpp"
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace {
+
+void print_usage(std::FILE* to) {
+    std::fprintf(to, "usage: gcray <command> [options]\n\n"
+                     "commands:\n"
+                     "  devices     list OpenCL platforms and devices\n"
+                     "  selfcheck   run every kernel once and compare it with a host reference\n\n"
+                     "Run 'gcray <command> --help' for a command's options.\n"
+                     "Device selection: --device <index|name substring> or $GCRAY_DEVICE.\n");
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    std::vector<std::string> args(argv + 1, argv + argc);
+    if (args.empty()) {
+        print_usage(stderr);
+        return gcray::cli::kExitUsage;
+    }
+    const std::string command = args.front();
+    args.erase(args.begin());
+    try {
+        if (command == "--help" || command == "-h" || command == "help") {
+            print_usage(stdout);
+            return gcray::cli::kExitOk;
+        }
+        if (command == "devices")
+            return gcray::cli::run_devices(args);
+        if (command == "selfcheck")
+            return gcray::cli::run_selfcheck(args);
+        std::fprintf(stderr, "gcray: unknown command '%s'\n\n", command.c_str());
+        print_usage(stderr);
+        return gcray::cli::kExitUsage;
+    } catch (const gcray::cli::UsageError& e) {
+        std::fprintf(stderr, "gcray %s: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitUsage;
+    } catch (const gcray::DeviceError& e) {
+        std::fprintf(stderr, "gcray %s: device error: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitDevice;
+    } catch (const gcray::ClError& e) {
+        std::fprintf(stderr, "gcray %s: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitDevice;
+    } catch (const gcray::BuildError& e) {
+        std::fprintf(stderr, "gcray %s: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitDevice;
+    } catch (const gcray::InvalidArgument& e) {
+        std::fprintf(stderr, "gcray %s: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitBadInput;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "gcray %s: error: %s\n", command.c_str(), e.what());
+        return gcray::cli::kExitBadInput;
+    }
+}

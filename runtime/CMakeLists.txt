@@ -1,0 +1,19 @@
+# runtime/: devices, programs, tensors, launches, profiling, errors, and the op launchers in
+# runtime/ops/ for the kernels in kernels/. Depends on nothing but OpenCL.
+set(GCRAY_EMBEDDED_KERNELS_CPP ${CMAKE_BINARY_DIR}/generated/embedded_kernels.cpp)
+add_custom_command(
+  OUTPUT ${GCRAY_EMBEDDED_KERNELS_CPP}
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${GCRAY_EMBEDDED_KERNELS_CPP} "-DSOURCES=${GCRAY_KERNEL_FILES}"
+          -P ${PROJECT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  DEPENDS ${GCRAY_KERNEL_FILES} ${PROJECT_SOURCE_DIR}/cmake/embed_kernels.cmake
+  COMMENT "Embedding OpenCL kernels"
+  VERBATIM)
+
+file(GLOB GCRAY_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/ops/*.cpp)
+add_library(gcray_runtime STATIC ${GCRAY_RUNTIME_SOURCES} ${GCRAY_EMBEDDED_KERNELS_CPP})
+target_include_directories(gcray_runtime PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(gcray_runtime PUBLIC OpenCL::OpenCL PRIVATE gcray_warnings)
+target_compile_definitions(gcray_runtime PUBLIC CL_TARGET_OPENCL_VERSION=120
+                                                CL_USE_DEPRECATED_OPENCL_1_2_APIS)
+set_target_properties(gcray_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)

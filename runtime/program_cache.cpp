@@ -1,0 +1,179 @@
+// Program building, build-log capture, and the in-memory and on-disk program caches.
+#include "runtime/program_cache.hpp"
+
+#include "runtime/error.hpp"
+#include "runtime/hash.hpp"
+#include "runtime/kernel_sources.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+namespace gcray {
+namespace fs = std::filesystem;
+
+const char* base_build_options() { return "-cl-std=CL1.2"; }
+
+DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
+    DiskCachePolicy p;
+    const char* mode = std::getenv("GCRAY_PROGRAM_CACHE");
+    const std::string m = mode ? mode : "auto";
+    if (m == "on")
+        p.enabled = true;
+    else if (m == "off")
+        p.enabled = false;
+    else
+        p.enabled = !(device.is_pocl() || device.is_nvidia());
+    if (const char* dir = std::getenv("GCRAY_CACHE_DIR"); dir && *dir)
+        p.directory = dir;
+    else if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg)
+        p.directory = std::string(xdg) + "/gcray";
+    else if (const char* home = std::getenv("HOME"); home && *home)
+        p.directory = std::string(home) + "/.cache/gcray";
+    else
+        p.enabled = false;
+    return p;
+}
+
+ProgramCache::ProgramCache(cl_context context, const DeviceInfo& device, DiskCachePolicy disk)
+    : context_(context), device_(device), disk_(std::move(disk)) {}
+
+ProgramCache::~ProgramCache() {
+    for (auto& kv : programs_)
+        clReleaseProgram(kv.second);
+}
+
+static std::string join_options(std::vector<std::string> defines) {
+    std::sort(defines.begin(), defines.end());
+    std::string opts = base_build_options();
+    for (const std::string& d : defines)
+        opts += " " + d;
+    return opts;
+}
+
+std::string ProgramCache::key(const std::string& source,
+                              const std::vector<std::string>& defines) const {
+    return device_.platform_name + "|" + device_.name + "|" + device_.driver_version + "|" +
+           hex64(fnv1a64(source)) + "|" + join_options(defines);
+}
+
+cl_program ProgramCache::get(const std::string& family, const std::vector<std::string>& defines) {
+    return get_source(family, kernel_source(family), defines);
+}
+
+cl_program ProgramCache::get_source(const std::string& label, const std::string& source,
+                                    const std::vector<std::string>& defines) {
+    const std::string k = key(source, defines);
+    auto it = programs_.find(k);
+    if (it != programs_.end()) {
+        ++mem_hits_;
+        return it->second;
+    }
+    const std::string options = join_options(defines);
+    cl_program p = nullptr;
+    if (disk_.enabled)
+        p = load_binary(k, options);
+    if (p != nullptr) {
+        ++disk_hits_;
+    } else {
+        p = build(label, source, options, k);
+        ++builds_;
+        if (disk_.enabled)
+            store_binary(p, k);
+    }
+    programs_.emplace(k, p);
+    return p;
+}
+
+static std::string build_log(cl_program p, cl_device_id d) {
+    std::size_t n = 0;
+    if (clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n) != CL_SUCCESS)
+        return "(build log unavailable)";
+    std::string log(n, '\0');
+    clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, n, log.data(), nullptr);
+    while (!log.empty() && (log.back() == '\0' || log.back() == '\n'))
+        log.pop_back();
+    return log;
+}
+
+cl_program ProgramCache::build(const std::string& label, const std::string& source,
+                               const std::string& options, const std::string& /*key*/) {
+    const char* text = source.c_str();
+    const std::size_t len = source.size();
+    cl_int err = CL_SUCCESS;
+    cl_program p = clCreateProgramWithSource(context_, 1, &text, &len, &err);
+    GCRAY_CL_ERR(err, "clCreateProgramWithSource");
+    err = clBuildProgram(p, 1, &device_.device, options.c_str(), nullptr, nullptr);
+    if (err != CL_SUCCESS) {
+        const std::string log = build_log(p, device_.device);
+        clReleaseProgram(p);
+        if (err == CL_BUILD_PROGRAM_FAILURE || err == CL_INVALID_BUILD_OPTIONS)
+            throw BuildError(label, options, log);
+        GCRAY_CL_ERR(err, "clBuildProgram");
+    }
+    return p;
+}
+
+cl_program ProgramCache::load_binary(const std::string& k, const std::string& options) {
+    const fs::path path = fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin");
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        return nullptr;
+    // The file starts with the full key so that a hash collision can never load a wrong binary.
+    std::string stored_key;
+    std::getline(in, stored_key, '\0');
+    if (stored_key != k)
+        return nullptr;
+    std::string bin((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (bin.empty())
+        return nullptr;
+    const unsigned char* data = reinterpret_cast<const unsigned char*>(bin.data());
+    const std::size_t len = bin.size();
+    cl_int status = CL_SUCCESS, err = CL_SUCCESS;
+    cl_program p =
+        clCreateProgramWithBinary(context_, 1, &device_.device, &len, &data, &status, &err);
+    if (err != CL_SUCCESS || status != CL_SUCCESS)
+        return nullptr; // a stale or foreign binary: rebuild from source
+    if (clBuildProgram(p, 1, &device_.device, options.c_str(), nullptr, nullptr) != CL_SUCCESS) {
+        clReleaseProgram(p);
+        return nullptr;
+    }
+    return p;
+}
+
+void ProgramCache::store_binary(cl_program p, const std::string& k) {
+    std::size_t size = 0;
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARY_SIZES, sizeof(size), &size, nullptr) != CL_SUCCESS ||
+        size == 0)
+        return;
+    std::string bin(size, '\0');
+    unsigned char* ptr = reinterpret_cast<unsigned char*>(bin.data());
+    if (clGetProgramInfo(p, CL_PROGRAM_BINARIES, sizeof(ptr), &ptr, nullptr) != CL_SUCCESS)
+        return;
+    // A cache write that fails is not an error: the program is built and in memory already.
+    std::error_code ec;
+    fs::create_directories(disk_.directory, ec);
+    const fs::path path = fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin");
+    const fs::path tmp = path.string() + ".tmp" + std::to_string(::getpid());
+    {
+        std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+        if (!out)
+            return;
+        out.write(k.c_str(), static_cast<std::streamsize>(k.size() + 1));
+        out.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+        if (!out) {
+            out.close();
+            fs::remove(tmp, ec);
+            return;
+        }
+    }
+    fs::rename(tmp, path, ec);
+    if (ec)
+        fs::remove(tmp, ec);
+}
+
+} // namespace gcray

@@ -1,0 +1,62 @@
+// Builds OpenCL programs once per (device, driver, source hash, sorted options) and keeps them.
+#pragma once
+
+#include "runtime/cl.hpp"
+#include "runtime/device.hpp"
+
+#include <cstddef>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace gcray {
+
+// Where compiled binaries are kept between runs for drivers that keep none of their own.
+struct DiskCachePolicy {
+    bool enabled = false;
+    std::string directory;
+    // From the environment: GCRAY_PROGRAM_CACHE=on|off|auto (auto: off for PoCL, which has
+    // POCL_CACHE_DIR, and NVIDIA, which has its compute cache; on elsewhere) and GCRAY_CACHE_DIR
+    // (default $XDG_CACHE_HOME/gcray or ~/.cache/gcray).
+    static DiskCachePolicy from_environment(const DeviceInfo& device);
+};
+
+class ProgramCache {
+public:
+    ProgramCache(cl_context context, const DeviceInfo& device, DiskCachePolicy disk);
+    ~ProgramCache();
+    ProgramCache(const ProgramCache&) = delete;
+    ProgramCache& operator=(const ProgramCache&) = delete;
+
+    // The program for a kernel family built with these -D options (any order; they are sorted).
+    cl_program get(const std::string& family, const std::vector<std::string>& defines);
+
+    // Builds arbitrary source (label names it in errors). Throws BuildError with the log.
+    cl_program get_source(const std::string& label, const std::string& source,
+                          const std::vector<std::string>& defines);
+
+    std::size_t builds() const { return builds_; }        // compiled from source
+    std::size_t disk_hits() const { return disk_hits_; }  // loaded from the on-disk cache
+    std::size_t memory_hits() const { return mem_hits_; } // served from memory
+    const DiskCachePolicy& disk_policy() const { return disk_; }
+
+    // The cache key for a source and option set; exposed so tests can check its properties.
+    std::string key(const std::string& source, const std::vector<std::string>& defines) const;
+
+private:
+    cl_program build(const std::string& label, const std::string& source,
+                     const std::string& options, const std::string& key);
+    cl_program load_binary(const std::string& key, const std::string& options);
+    void store_binary(cl_program program, const std::string& key);
+
+    cl_context context_;
+    DeviceInfo device_;
+    DiskCachePolicy disk_;
+    std::map<std::string, cl_program> programs_;
+    std::size_t builds_ = 0, disk_hits_ = 0, mem_hits_ = 0;
+};
+
+// The build options gcray passes in front of a program's -D defines.
+const char* base_build_options();
+
+} // namespace gcray

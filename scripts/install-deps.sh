@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages gcray builds and tests with. Idempotent: only what is missing
+# is installed, and apt-get update runs only when something is. --kernels-only installs just
+# what runtime/ + kernels/ + their tests need (OpenCL and a compiler).
+set -euo pipefail
+
+core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers clinfo libgtest-dev)
+icd=(pocl-opencl-icd)
+full=(libopenblas-dev libclblast-dev)
+
+want=("${core[@]}")
+# On a machine that already has a vendor ICD (e.g. a GPU node) PoCL is still useful as the
+# reference device, so it is always installed.
+want+=("${icd[@]}")
+if [[ "${1:-}" != "--kernels-only" ]]; then
+  want+=("${full[@]}")
+fi
+
+missing=()
+for p in "${want[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "install-deps: all ${#want[@]} packages present"
+  exit 0
+fi
+
+sudo=""
+if [[ $(id -u) -ne 0 ]]; then
+  command -v sudo >/dev/null || { echo "install-deps: need root or sudo to install: ${missing[*]}" >&2; exit 1; }
+  sudo="sudo"
+fi
+echo "install-deps: installing ${missing[*]}"
+$sudo apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"

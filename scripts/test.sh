@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds, and runs the whole test suite under CTest.
+# --kernels-only builds and tests only runtime/ + kernels/ (OpenCL and a compiler).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cmake_args=()
+deps_args=()
+if [[ "${1:-}" == "--kernels-only" ]]; then
+  cmake_args+=(-DGCRAY_KERNELS_ONLY=ON)
+  deps_args+=(--kernels-only)
+fi
+"$root/scripts/install-deps.sh" "${deps_args[@]}"
+"$root/scripts/build.sh" "${cmake_args[@]}"
+source "$root/scripts/env.sh"
+cd "${GCRAY_BUILD_DIR:-$root/build}"
+ctest --output-on-failure -j "$(nproc)"
