@@ -1,41 +1,56 @@
-// `gcray selfcheck`: runs every kernel once on the selected device and compares with the host.
+// `gcray selfcheck`: runs every registered kernel check once on the selected device.
 #include "examples/gcray/commands.hpp"
+#include "examples/gcray/selfcheck.hpp"
 
-#include "runtime/context.hpp"
-#include "runtime/ops/elementwise.hpp"
-
-#include <cmath>
+#include <algorithm>
+#include <chrono>
 #include <cstdio>
 
 namespace gcray::cli {
 
+std::vector<SelfCheck>& selfcheck_registry() {
+    static std::vector<SelfCheck> checks;
+    return checks;
+}
+
+bool register_selfcheck(SelfCheck check) {
+    selfcheck_registry().push_back(std::move(check));
+    return true;
+}
+
 int run_selfcheck(const std::vector<std::string>& args) {
-    Options opt(args, {"help"}, {"device"});
+    Options opt(args, {"help"}, {"device", "only"});
     if (opt.has("help")) {
-        std::printf("usage: gcray selfcheck [--device SEL]\n\n"
+        std::printf("usage: gcray selfcheck [--device SEL] [--only NAME]\n\n"
                     "Runs each kernel family once on small odd-sized inputs and compares the\n"
-                    "result with a double-precision host computation. Exit 0 when all pass.\n");
+                    "result with a double-precision host computation. Exit 0 when all pass,\n"
+                    "2 when any fails, 3 when the device cannot be used.\n");
         return kExitOk;
     }
     Context ctx(opt.get("device"));
     std::printf("device: %s\n", ctx.device().summary().c_str());
-    const int n = 1000;
-    std::vector<float> a(n), b(n);
-    for (int i = 0; i < n; ++i) {
-        a[i] = std::sin(0.1f * static_cast<float>(i));
-        b[i] = std::cos(0.07f * static_cast<float>(i));
+    std::vector<SelfCheck> checks = selfcheck_registry();
+    std::sort(checks.begin(), checks.end(),
+              [](const SelfCheck& a, const SelfCheck& b) { return a.name < b.name; });
+    const std::string only = opt.get("only");
+    int failed = 0, ran = 0;
+    for (const SelfCheck& c : checks) {
+        if (!only.empty() && c.name.find(only) == std::string::npos)
+            continue;
+        const auto t0 = std::chrono::steady_clock::now();
+        const SelfCheckResult r = c.run(ctx);
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const bool ok = r.error <= r.tolerance;
+        failed += ok ? 0 : 1;
+        ++ran;
+        std::printf("  %-22s %-44s error %9.3g (tol %7.1g) %6.2fs  %s\n", c.name.c_str(),
+                    r.detail.c_str(), r.error, r.tolerance, s, ok ? "ok" : "FAIL");
+        std::fflush(stdout);
     }
-    Tensor ta = ctx.tensor({n}), tb = ctx.tensor({n}), out = ctx.tensor({n});
-    ctx.write(ta, a);
-    ctx.write(tb, b);
-    ops::axpby(ctx, out, 2.f, ta, -0.5f, tb);
-    const std::vector<float> got = ctx.read<float>(out);
-    double err = 0;
-    for (int i = 0; i < n; ++i)
-        err = std::fmax(err, std::fabs(got[i] - (2.0 * a[i] - 0.5 * b[i])));
-    const bool ok = err < 1e-5;
-    std::printf("  %-24s max abs error %.3g  %s\n", "elementwise", err, ok ? "ok" : "FAIL");
-    return ok ? kExitOk : kExitBadInput;
+    if (ran == 0)
+        throw UsageError("no self-check matches --only '" + only + "'");
+    std::printf("%d passed, %d failed\n", ran - failed, failed);
+    return failed == 0 ? kExitOk : kExitBadInput;
 }
 
 } // namespace gcray::cli

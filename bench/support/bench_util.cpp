@@ -1,0 +1,117 @@
+// Implementation of the shared bench helpers.
+#include "bench/support/bench_util.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+
+namespace gcray::bench {
+
+BenchOptions parse_options(int argc, char** argv, const char* usage) {
+    BenchOptions o;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&](const char* name) -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "%s needs a value\n%s", name, usage);
+                std::exit(1);
+            }
+            return argv[++i];
+        };
+        if (a == "--help" || a == "-h") {
+            std::printf("%s", usage);
+            std::printf("common options: --device SEL  --csv FILE  --reps N (default 10)  "
+                        "--warmup N (default 2)  --quick\n");
+            std::exit(0);
+        } else if (a == "--device") {
+            o.device = value("--device");
+        } else if (a == "--csv") {
+            o.csv = value("--csv");
+        } else if (a == "--reps") {
+            o.reps = std::max(1, std::atoi(value("--reps").c_str()));
+        } else if (a == "--warmup") {
+            o.warmup = std::max(0, std::atoi(value("--warmup").c_str()));
+        } else if (a == "--quick") {
+            o.quick = true;
+        } else {
+            o.rest.push_back(a);
+        }
+    }
+    return o;
+}
+
+static Timing summarise(std::vector<double> ms) {
+    std::sort(ms.begin(), ms.end());
+    Timing t;
+    t.reps = static_cast<int>(ms.size());
+    const std::size_t n = ms.size();
+    t.median_ms = n % 2 ? ms[n / 2] : 0.5 * (ms[n / 2 - 1] + ms[n / 2]);
+    t.min_ms = ms.front();
+    t.max_ms = ms.back();
+    return t;
+}
+
+Timing time_host(const std::function<void()>& fn, int warmup, int reps) {
+    for (int i = 0; i < warmup; ++i)
+        fn();
+    std::vector<double> ms;
+    for (int i = 0; i < reps; ++i) {
+        const auto t0 = std::chrono::steady_clock::now();
+        fn();
+        const auto t1 = std::chrono::steady_clock::now();
+        ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    }
+    return summarise(ms);
+}
+
+Timing time_device(Context& ctx, const std::function<void()>& fn, int warmup, int reps) {
+    ctx.finish();
+    return time_host(
+        [&] {
+            fn();
+            ctx.finish();
+        },
+        warmup, reps);
+}
+
+void print_banner(const Context& ctx, const char* what) {
+    std::printf("# %s\n# device: %s\n", what, ctx.device().summary().c_str());
+    if (const char* t = std::getenv("POCL_MAX_PTHREAD_COUNT"))
+        std::printf("# POCL_MAX_PTHREAD_COUNT=%s\n", t);
+}
+
+Csv::Csv(const std::string& path, const std::string& header) {
+    if (path.empty())
+        return;
+    file_ = std::fopen(path.c_str(), "a+");
+    if (file_ == nullptr) {
+        std::fprintf(stderr, "cannot open CSV file '%s': %s\n", path.c_str(), std::strerror(errno));
+        std::exit(2);
+    }
+    std::fseek(file_, 0, SEEK_END);
+    if (std::ftell(file_) == 0)
+        std::fprintf(file_, "%s\n", header.c_str());
+}
+
+Csv::~Csv() {
+    if (file_ != nullptr)
+        std::fclose(file_);
+}
+
+void Csv::row(const std::vector<std::string>& cells) {
+    if (file_ == nullptr)
+        return;
+    for (std::size_t i = 0; i < cells.size(); ++i)
+        std::fprintf(file_, "%s%s", i ? "," : "", cells[i].c_str());
+    std::fprintf(file_, "\n");
+    std::fflush(file_);
+}
+
+std::string fmt(double v, int precision) {
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.*f", precision, v);
+    return buf;
+}
+
+} // namespace gcray::bench

@@ -1,0 +1,55 @@
+// Shared pieces of the bench/ programs: command-line options, median timing of host and device
+// work, the device banner, and CSV output.
+#pragma once
+
+#include "runtime/context.hpp"
+
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace gcray::bench {
+
+struct BenchOptions {
+    std::string device; // --device SEL (or $GCRAY_DEVICE)
+    std::string csv;    // --csv FILE: append rows there too
+    int reps = 10;      // --reps N: timed repetitions (median reported)
+    int warmup = 2;     // --warmup N
+    bool quick = false; // --quick: fewer shapes, for smoke runs
+    std::vector<std::string> rest; // options the program handles itself
+};
+
+// Parses the common options; prints `usage` and exits 0 on --help (programs, not the library).
+BenchOptions parse_options(int argc, char** argv, const char* usage);
+
+struct Timing {
+    double median_ms = 0, min_ms = 0, max_ms = 0;
+    int reps = 0;
+};
+
+// Wall-clock timing of fn, which must not return before its work is done.
+Timing time_host(const std::function<void()>& fn, int warmup, int reps);
+// Wall-clock timing of device work: fn enqueues, then the queue is drained inside the timing.
+Timing time_device(Context& ctx, const std::function<void()>& fn, int warmup, int reps);
+
+// "device: ..." plus the PoCL thread count when set, so a result names what produced it.
+void print_banner(const Context& ctx, const char* what);
+
+// Appends rows to a CSV file, writing the header when the file is new or empty.
+class Csv {
+public:
+    Csv(const std::string& path, const std::string& header);
+    ~Csv();
+    Csv(const Csv&) = delete;
+    Csv& operator=(const Csv&) = delete;
+    void row(const std::vector<std::string>& cells);
+    bool enabled() const { return file_ != nullptr; }
+
+private:
+    std::FILE* file_ = nullptr;
+};
+
+std::string fmt(double v, int precision = 3);
+
+} // namespace gcray::bench
