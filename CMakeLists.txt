@@ -37,6 +37,18 @@ if(NOT GCRAY_KERNELS_ONLY)
   endif()
 endif()
 
+# The CMake package: find_package(gcray) in other projects gives gcray::runtime.
+include(CMakePackageConfigHelpers)
+include(GNUInstallDirs)
+set(GCRAY_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/gcray)
+install(EXPORT gcrayTargets NAMESPACE gcray:: DESTINATION ${GCRAY_CMAKE_DIR})
+configure_package_config_file(cmake/gcrayConfig.cmake.in ${CMAKE_BINARY_DIR}/gcrayConfig.cmake
+                              INSTALL_DESTINATION ${GCRAY_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/gcrayConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/gcrayConfig.cmake ${CMAKE_BINARY_DIR}/gcrayConfigVersion.cmake
+        DESTINATION ${GCRAY_CMAKE_DIR})
+
 if(GCRAY_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

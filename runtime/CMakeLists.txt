@@ -12,8 +12,18 @@ add_custom_command(
 file(GLOB GCRAY_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/ops/*.cpp)
 add_library(gcray_runtime STATIC ${GCRAY_RUNTIME_SOURCES} ${GCRAY_EMBEDDED_KERNELS_CPP})
-target_include_directories(gcray_runtime PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(gcray_runtime PUBLIC OpenCL::OpenCL PRIVATE gcray_warnings)
+add_library(gcray::runtime ALIAS gcray_runtime)
+# Sources include "runtime/...": from the source tree when building, from include/gcray when
+# installed (so both "runtime/context.hpp" and "gcray/runtime/context.hpp" work for users).
+target_include_directories(gcray_runtime PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                                                $<INSTALL_INTERFACE:include/gcray>
+                                                $<INSTALL_INTERFACE:include>)
+target_link_libraries(gcray_runtime PUBLIC OpenCL::OpenCL PRIVATE $<BUILD_INTERFACE:gcray_warnings>)
 target_compile_definitions(gcray_runtime PUBLIC CL_TARGET_OPENCL_VERSION=120
                                                 CL_USE_DEPRECATED_OPENCL_1_2_APIS)
-set_target_properties(gcray_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON)
+set_target_properties(gcray_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME runtime)
+
+include(GNUInstallDirs)
+install(TARGETS gcray_runtime EXPORT gcrayTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/gcray/runtime
+        FILES_MATCHING PATTERN "*.hpp")

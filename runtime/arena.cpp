@@ -30,10 +30,9 @@ Arena::Arena(Context& ctx, const ArenaLayout& layout, std::string role)
     : layout_(&layout), role_(std::move(role)) {
     const std::size_t align = ctx.device().base_addr_align_bytes;
     if (align != 0 && layout.alignment() % align != 0)
-        throw InvalidArgument("arena '" + role_ + "': layout alignment " +
-                              std::to_string(layout.alignment()) +
-                              " is not a multiple of the device's base address alignment " +
-                              std::to_string(align));
+        throw InvalidArgument(
+            "arena '" + role_ + "': layout alignment " + std::to_string(layout.alignment()) +
+            " is not a multiple of the device's base address alignment " + std::to_string(align));
     // Rounded to whole floats so the flat view covers every byte.
     const std::size_t total = round_up(layout.bytes(), 4);
     buffer_ = ctx.allocate(total);
@@ -51,6 +50,8 @@ Arena::Arena(Context& ctx, const ArenaLayout& layout, std::string role)
     }
 }
 
-const Tensor& Arena::get(const std::string& name) const { return views_.at(layout_->find(name)); }
+const Tensor& Arena::get(const std::string& name) const {
+    return views_.at(layout_->find(name));
+}
 
 } // namespace gcray

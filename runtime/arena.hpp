@@ -15,7 +15,7 @@ namespace gcray {
 class Context;
 
 class ArenaLayout {
-public:
+  public:
     // alignment_bytes: every tensor's offset is a multiple of it (use the device's
     // CL_DEVICE_MEM_BASE_ADDR_ALIGN, which sub-buffers require).
     explicit ArenaLayout(std::size_t alignment_bytes);
@@ -34,7 +34,7 @@ public:
     std::size_t alignment() const { return alignment_; }
     std::size_t find(const std::string& name) const; // throws InvalidArgument if absent
 
-private:
+  private:
     std::size_t alignment_;
     std::size_t bytes_ = 0;
     std::vector<Slot> slots_;
@@ -42,7 +42,7 @@ private:
 };
 
 class Arena {
-public:
+  public:
     // Allocates layout.bytes() once and creates one view per slot.
     Arena(Context& ctx, const ArenaLayout& layout, std::string role);
 
@@ -53,7 +53,7 @@ public:
     std::size_t size() const { return views_.size(); }
     const std::string& role() const { return role_; }
 
-private:
+  private:
     const ArenaLayout* layout_;
     std::string role_;
     std::shared_ptr<MemObject> buffer_;

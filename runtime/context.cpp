@@ -5,8 +5,12 @@
 
 namespace gcray {
 
-Context::Context(const std::string& selector) { open(select_device(selector)); }
-Context::Context(const DeviceInfo& device) { open(device); }
+Context::Context(const std::string& selector) {
+    open(select_device(selector));
+}
+Context::Context(const DeviceInfo& device) {
+    open(device);
+}
 
 void Context::open(const DeviceInfo& device) {
     device_ = device;
@@ -47,8 +51,8 @@ const Kernel& Context::make_kernel(cl_program program, const std::string& key,
     k.name = name;
     k.handle = clCreateKernel(program, name.c_str(), &err);
     GCRAY_CL_ERR(err, ("clCreateKernel(" + name + ")").c_str());
-    GCRAY_CL(clGetKernelInfo(k.handle, CL_KERNEL_NUM_ARGS, sizeof(k.num_args), &k.num_args,
-                             nullptr));
+    GCRAY_CL(
+        clGetKernelInfo(k.handle, CL_KERNEL_NUM_ARGS, sizeof(k.num_args), &k.num_args, nullptr));
     GCRAY_CL(clGetKernelWorkGroupInfo(k.handle, device_.device, CL_KERNEL_WORK_GROUP_SIZE,
                                       sizeof(k.max_work_group_size), &k.max_work_group_size,
                                       nullptr));
@@ -162,7 +166,11 @@ void Context::enqueue(const Kernel& k, Range global, const Range& local) {
         profiler_.record(k.name, ev);
 }
 
-void Context::flush() { GCRAY_CL(clFlush(queue_)); }
-void Context::finish() { GCRAY_CL(clFinish(queue_)); }
+void Context::flush() {
+    GCRAY_CL(clFlush(queue_));
+}
+void Context::finish() {
+    GCRAY_CL(clFinish(queue_));
+}
 
 } // namespace gcray

@@ -43,7 +43,7 @@ struct Kernel {
 };
 
 class Context {
-public:
+  public:
     // Opens the device; selector as in select_device() ("" = $GCRAY_DEVICE or the default).
     explicit Context(const std::string& selector = "");
     explicit Context(const DeviceInfo& device);
@@ -98,7 +98,7 @@ public:
     void flush();
     void finish();
 
-private:
+  private:
     void open(const DeviceInfo& device);
     void check_launch(const Kernel& k, const Range& global, const Range& local,
                       std::size_t nargs) const;
@@ -126,6 +126,8 @@ private:
 };
 
 // Rounds n up to a multiple of m (m > 0).
-inline std::size_t round_up(std::size_t n, std::size_t m) { return (n + m - 1) / m * m; }
+inline std::size_t round_up(std::size_t n, std::size_t m) {
+    return (n + m - 1) / m * m;
+}
 
 } // namespace gcray

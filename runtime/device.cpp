@@ -56,8 +56,12 @@ std::string no_device_hint() {
 
 } // namespace
 
-bool DeviceInfo::is_pocl() const { return contains(lower(platform_name), "portable computing"); }
-bool DeviceInfo::is_nvidia() const { return contains(lower(platform_name + vendor), "nvidia"); }
+bool DeviceInfo::is_pocl() const {
+    return contains(lower(platform_name), "portable computing");
+}
+bool DeviceInfo::is_nvidia() const {
+    return contains(lower(platform_name + vendor), "nvidia");
+}
 
 std::string DeviceInfo::type_name() const {
     if (type & CL_DEVICE_TYPE_GPU)

@@ -80,8 +80,8 @@ const char* cl_error_name(cl_int code) {
 static std::string cl_error_message(cl_int code, const std::string& call, const char* file,
                                     int line) {
     std::ostringstream s;
-    s << "OpenCL error " << cl_error_name(code) << " (" << code << ") in " << call << " at "
-      << file << ":" << line;
+    s << "OpenCL error " << cl_error_name(code) << " (" << code << ") in " << call << " at " << file
+      << ":" << line;
     return s.str();
 }
 

@@ -10,41 +10,41 @@ namespace gcray {
 
 // Base of every gcray error.
 class Error : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
 // No usable OpenCL platform/device, or a selector that matches none (tool exit code 3).
 class DeviceError : public Error {
-public:
+  public:
     using Error::Error;
 };
 
 // A failed OpenCL call: keeps the error code, its name, the call text and where it was made.
 class ClError : public Error {
-public:
+  public:
     ClError(cl_int code, std::string call, const char* file, int line);
     cl_int code() const { return code_; }
     const std::string& call() const { return call_; }
 
-private:
+  private:
     cl_int code_;
     std::string call_;
 };
 
 // A kernel program that failed to compile; what() includes the full build log.
 class BuildError : public Error {
-public:
+  public:
     BuildError(const std::string& program, const std::string& options, const std::string& log);
     const std::string& log() const { return log_; }
 
-private:
+  private:
     std::string log_;
 };
 
 // A call into the library with arguments that cannot work (wrong shape, undersized buffer).
 class InvalidArgument : public Error {
-public:
+  public:
     using Error::Error;
 };
 

@@ -24,7 +24,8 @@ std::string kernel_source(const std::string& family) {
     }
     for (std::size_t i = 0; i < detail::kEmbeddedKernelCount; ++i)
         if (family == detail::kEmbeddedKernels[i].family)
-            return std::string(detail::kEmbeddedKernels[i].source, detail::kEmbeddedKernels[i].size);
+            return std::string(detail::kEmbeddedKernels[i].source,
+                               detail::kEmbeddedKernels[i].size);
     throw InvalidArgument("unknown kernel family '" + family + "' (no kernels/" + family +
                           ".cl was embedded)");
 }

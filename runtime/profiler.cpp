@@ -34,8 +34,8 @@ void Profiler::collect() {
                                              sizeof(t.queued_ns), &t.queued_ns, nullptr));
             GCRAY_CL(clGetEventProfilingInfo(p.event, CL_PROFILING_COMMAND_START,
                                              sizeof(t.start_ns), &t.start_ns, nullptr));
-            GCRAY_CL(clGetEventProfilingInfo(p.event, CL_PROFILING_COMMAND_END,
-                                             sizeof(t.end_ns), &t.end_ns, nullptr));
+            GCRAY_CL(clGetEventProfilingInfo(p.event, CL_PROFILING_COMMAND_END, sizeof(t.end_ns),
+                                             &t.end_ns, nullptr));
         } catch (...) {
             for (std::size_t j = i; j < pending.size(); ++j)
                 clReleaseEvent(pending[j].event);
@@ -71,8 +71,9 @@ std::vector<KernelSummary> Profiler::summary() const {
         s.max_ms = ms.back();
         out.push_back(s);
     }
-    std::sort(out.begin(), out.end(),
-              [](const KernelSummary& a, const KernelSummary& b) { return a.total_ms > b.total_ms; });
+    std::sort(out.begin(), out.end(), [](const KernelSummary& a, const KernelSummary& b) {
+        return a.total_ms > b.total_ms;
+    });
     return out;
 }
 

@@ -23,7 +23,7 @@ struct KernelSummary {
 };
 
 class Profiler {
-public:
+  public:
     Profiler() = default;
     ~Profiler();
     Profiler(const Profiler&) = delete;
@@ -46,7 +46,7 @@ public:
     // Throws Error when the file cannot be written.
     void write_chrome_trace(const std::string& path) const;
 
-private:
+  private:
     struct Pending {
         std::string name;
         cl_event event;

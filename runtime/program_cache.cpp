@@ -16,7 +16,9 @@
 namespace gcray {
 namespace fs = std::filesystem;
 
-const char* base_build_options() { return "-cl-std=CL1.2"; }
+const char* base_build_options() {
+    return "-cl-std=CL1.2";
+}
 
 DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
     DiskCachePolicy p;

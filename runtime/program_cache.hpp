@@ -22,7 +22,7 @@ struct DiskCachePolicy {
 };
 
 class ProgramCache {
-public:
+  public:
     ProgramCache(cl_context context, const DeviceInfo& device, DiskCachePolicy disk);
     ~ProgramCache();
     ProgramCache(const ProgramCache&) = delete;
@@ -43,7 +43,7 @@ public:
     // The cache key for a source and option set; exposed so tests can check its properties.
     std::string key(const std::string& source, const std::vector<std::string>& defines) const;
 
-private:
+  private:
     cl_program build(const std::string& label, const std::string& source,
                      const std::string& options, const std::string& key);
     cl_program load_binary(const std::string& key, const std::string& options);

@@ -17,7 +17,9 @@ std::size_t dtype_size(DType t) {
     return 0;
 }
 
-const char* dtype_name(DType t) { return t == DType::f32 ? "f32" : "i32"; }
+const char* dtype_name(DType t) {
+    return t == DType::f32 ? "f32" : "i32";
+}
 
 std::size_t shape_numel(const Shape& s) {
     std::size_t n = 1;
@@ -46,8 +48,8 @@ MemObject::~MemObject() {
 Tensor::Tensor(std::shared_ptr<MemObject> mem, std::shared_ptr<MemObject> parent,
                std::size_t offset_bytes, Shape shape, DType dtype, std::string name)
     : mem_(std::move(mem)), parent_(std::move(parent)), offset_bytes_(offset_bytes),
-      shape_(std::move(shape)), numel_(shape_numel(shape_)), dtype_(dtype),
-      name_(std::move(name)) {}
+      shape_(std::move(shape)), numel_(shape_numel(shape_)), dtype_(dtype), name_(std::move(name)) {
+}
 
 std::int64_t Tensor::dim(int i) const {
     if (i < 0)

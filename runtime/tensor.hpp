@@ -23,19 +23,19 @@ std::string shape_string(const Shape& s); // "[2, 3, 4]"
 
 // Owns one reference to a cl_mem.
 class MemObject {
-public:
+  public:
     explicit MemObject(cl_mem m) : mem_(m) {}
     ~MemObject();
     MemObject(const MemObject&) = delete;
     MemObject& operator=(const MemObject&) = delete;
     cl_mem get() const { return mem_; }
 
-private:
+  private:
     cl_mem mem_;
 };
 
 class Tensor {
-public:
+  public:
     Tensor() = default;
     // mem: the cl_mem this view reads (its first byte is element 0); parent keeps an arena's
     // buffer alive under a sub-buffer; offset_bytes: where the view starts inside the parent.
@@ -58,7 +58,7 @@ public:
     // The leading shape_numel(shape) elements of the same memory, viewed under `shape`.
     Tensor prefix(Shape shape) const;
 
-private:
+  private:
     std::shared_ptr<MemObject> mem_;
     std::shared_ptr<MemObject> parent_;
     std::size_t offset_bytes_ = 0;

@@ -12,7 +12,7 @@ namespace gcray {
 
 // Builds the -D list for a program from named integer tunables.
 class Defines {
-public:
+  public:
     Defines& set(const std::string& name, long value) {
         list_.push_back("-D" + name + "=" + std::to_string(value));
         return *this;
@@ -23,7 +23,7 @@ public:
     }
     const std::vector<std::string>& list() const { return list_; }
 
-private:
+  private:
     std::vector<std::string> list_;
 };
 

@@ -28,3 +28,18 @@ foreach(src IN LISTS GCRAY_OPS_TESTS)
   get_filename_component(stem ${src} NAME_WE)
   gcray_add_test(ops_${stem} ${src})
 endforeach()
+
+# The command-line tool's exit codes and messages (not part of the kernels-only build).
+if(TARGET gcray)
+  add_test(NAME cli.exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/exit_codes.sh
+                                       $<TARGET_FILE:gcray>)
+  set_tests_properties(cli.exit_codes PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 120)
+  add_test(NAME cli.selfcheck COMMAND gcray selfcheck --profile
+                                      ${CMAKE_CURRENT_BINARY_DIR}/selfcheck-trace.json)
+  set_tests_properties(cli.selfcheck PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
+endif()
+if(TARGET gcray)
+  add_test(NAME cli.find_package COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/find_package.sh
+                                         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli.find_package PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
+endif()

@@ -12,11 +12,11 @@
 namespace gcray::bench {
 
 struct BenchOptions {
-    std::string device; // --device SEL (or $GCRAY_DEVICE)
-    std::string csv;    // --csv FILE: append rows there too
-    int reps = 10;      // --reps N: timed repetitions (median reported)
-    int warmup = 2;     // --warmup N
-    bool quick = false; // --quick: fewer shapes, for smoke runs
+    std::string device;            // --device SEL (or $GCRAY_DEVICE)
+    std::string csv;               // --csv FILE: append rows there too
+    int reps = 10;                 // --reps N: timed repetitions (median reported)
+    int warmup = 2;                // --warmup N
+    bool quick = false;            // --quick: fewer shapes, for smoke runs
     std::vector<std::string> rest; // options the program handles itself
 };
 
@@ -38,7 +38,7 @@ void print_banner(const Context& ctx, const char* what);
 
 // Appends rows to a CSV file, writing the header when the file is new or empty.
 class Csv {
-public:
+  public:
     Csv(const std::string& path, const std::string& header);
     ~Csv();
     Csv(const Csv&) = delete;
@@ -46,7 +46,7 @@ public:
     void row(const std::vector<std::string>& cells);
     bool enabled() const { return file_ != nullptr; }
 
-private:
+  private:
     std::FILE* file_ = nullptr;
 };
 

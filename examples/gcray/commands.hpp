@@ -12,13 +12,13 @@ constexpr int kExitOk = 0, kExitUsage = 1, kExitBadInput = 2, kExitDevice = 3;
 
 // A command line the user got wrong (exit code 1).
 class UsageError : public std::runtime_error {
-public:
+  public:
     using std::runtime_error::runtime_error;
 };
 
 // Parses "--name value", "--name=value" and "--flag" options. Unknown options are usage errors.
 class Options {
-public:
+  public:
     // flags: options without a value; valued: options that take one.
     Options(const std::vector<std::string>& args, const std::vector<std::string>& flags,
             const std::vector<std::string>& valued);
@@ -26,7 +26,7 @@ public:
     std::string get(const std::string& name, const std::string& fallback = "") const;
     long get_int(const std::string& name, long fallback) const;
 
-private:
+  private:
     std::map<std::string, std::string> values_;
 };
 

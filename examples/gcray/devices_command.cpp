@@ -22,9 +22,10 @@ static std::string json_string(const std::string& s) {
 int run_devices(const std::vector<std::string>& args) {
     Options opt(args, {"help", "json"}, {});
     if (opt.has("help")) {
-        std::printf("usage: gcray devices [--json]\n\n"
-                    "Lists every OpenCL platform and device gcray can use, with the index and name\n"
-                    "that --device and $GCRAY_DEVICE accept.\n");
+        std::printf(
+            "usage: gcray devices [--json]\n\n"
+            "Lists every OpenCL platform and device gcray can use, with the index and name\n"
+            "that --device and $GCRAY_DEVICE accept.\n");
         return kExitOk;
     }
     const std::vector<DeviceInfo> devices = list_devices();
@@ -40,9 +41,9 @@ int run_devices(const std::vector<std::string>& args) {
                         "\"clock_mhz\": %u, \"global_mem_bytes\": %llu, \"local_mem_bytes\": "
                         "%llu, \"max_alloc_bytes\": %llu, \"max_work_group_size\": %zu, "
                         "\"fp64\": %s}%s\n",
-                        d.index, json_string(d.platform_name).c_str(),
-                        json_string(d.name).c_str(), json_string(d.type_name()).c_str(),
-                        json_string(d.vendor).c_str(), json_string(d.driver_version).c_str(),
+                        d.index, json_string(d.platform_name).c_str(), json_string(d.name).c_str(),
+                        json_string(d.type_name()).c_str(), json_string(d.vendor).c_str(),
+                        json_string(d.driver_version).c_str(),
                         json_string(d.opencl_c_version).c_str(), d.compute_units, d.max_clock_mhz,
                         static_cast<unsigned long long>(d.global_mem_bytes),
                         static_cast<unsigned long long>(d.local_mem_bytes),

@@ -50,7 +50,8 @@ TEST(Programs, SecondRequestIsServedFromMemory) {
 }
 
 TEST(Programs, DiskCacheRoundTripsABinary) {
-    const fs::path dir = fs::temp_directory_path() / ("gcray-cache-test-" + std::to_string(getpid()));
+    const fs::path dir =
+        fs::temp_directory_path() / ("gcray-cache-test-" + std::to_string(getpid()));
     fs::remove_all(dir);
     setenv("GCRAY_PROGRAM_CACHE", "on", 1);
     setenv("GCRAY_CACHE_DIR", dir.c_str(), 1);

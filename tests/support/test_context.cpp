@@ -98,7 +98,9 @@ Tensor upload(Context& ctx, const std::vector<float>& data, Shape shape) {
     return t;
 }
 
-std::vector<float> download(Context& ctx, const Tensor& t) { return ctx.read<float>(t); }
+std::vector<float> download(Context& ctx, const Tensor& t) {
+    return ctx.read<float>(t);
+}
 
 bool bit_identical(const std::vector<float>& a, const std::vector<float>& b) {
     return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;

@@ -18,7 +18,8 @@ namespace gcray::test {
 Context& context();
 
 // n floats uniform in [lo, hi) from a fixed seed.
-std::vector<float> random_floats(std::size_t n, std::uint32_t seed, float lo = -1.f, float hi = 1.f);
+std::vector<float> random_floats(std::size_t n, std::uint32_t seed, float lo = -1.f,
+                                 float hi = 1.f);
 
 // Element-wise comparison; on failure names the first mismatch and the largest error.
 ::testing::AssertionResult all_close(const std::vector<float>& got, const std::vector<double>& ref,

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Checks the gcray tool's exit codes and messages: 0 ok, 1 usage, 3 device error.
+# Usage: exit_codes.sh <path-to-gcray>
+set -u
+gcray="$1"
+fail=0
+expect() { # expect <code> <pattern> <args...>
+    local code="$1" pattern="$2"
+    shift 2
+    local out rc
+    out=$("$gcray" "$@" 2>&1)
+    rc=$?
+    if [[ $rc -ne $code ]]; then
+        echo "FAIL: gcray $* exited $rc, expected $code; output: $out"
+        fail=1
+    elif ! grep -q -- "$pattern" <<<"$out"; then
+        echo "FAIL: gcray $* output lacks '$pattern': $out"
+        fail=1
+    else
+        echo "ok: gcray $* -> $rc"
+    fi
+}
+expect 1 "usage: gcray" 
+expect 0 "commands:" --help
+expect 1 "unknown command 'frobnicate'" frobnicate
+expect 1 "unknown option --bogus" devices --bogus
+expect 0 "usage: gcray devices" devices --help
+expect 0 "usage: gcray selfcheck" selfcheck --help
+expect 0 "\[0\]" devices
+expect 0 "\"index\": 0" devices --json
+expect 3 "no OpenCL device matches selector 'no-such-device'" selfcheck --device no-such-device
+expect 1 "needs a value" selfcheck --device
+GCRAY_DEVICE=nothing-like-this expect 3 "nothing-like-this" selfcheck
+exit $fail
