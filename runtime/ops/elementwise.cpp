@@ -43,8 +43,8 @@ void axpby(Context& ctx, const Tensor& out, float alpha, const Tensor& a, float 
     require_elements(a, elems, DType::f32, "axpby", "a");
     require_elements(b, elems, DType::f32, "axpby", "b");
     const std::size_t local = elementwise_local_size(ctx.device());
-    ctx.launch(ctx.kernel("elementwise", "axpby_f32"), Range(elems), Range(local), out, a, b,
-               alpha, beta, elems);
+    ctx.launch(ctx.kernel("elementwise", "axpby_f32"), Range(elems), Range(local), out, a, b, alpha,
+               beta, elems);
 }
 
 void mul(Context& ctx, const Tensor& out, const Tensor& a, const Tensor& b, long n) {
