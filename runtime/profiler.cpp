@@ -2,6 +2,7 @@
 #include "runtime/profiler.hpp"
 
 #include "runtime/error.hpp"
+#include "runtime/json.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -98,23 +99,6 @@ std::string Profiler::summary_table() const {
     return s.str();
 }
 
-static std::string json_escape(const std::string& in) {
-    std::string out;
-    for (char c : in) {
-        if (c == '"' || c == '\\') {
-            out += '\\';
-            out += c;
-        } else if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-            out += buf;
-        } else {
-            out += c;
-        }
-    }
-    return out;
-}
-
 void Profiler::write_chrome_trace(const std::string& path) const {
     std::uint64_t origin = UINT64_MAX;
     for (const KernelTiming& t : timings_)
@@ -132,8 +116,8 @@ void Profiler::write_chrome_trace(const std::string& path) const {
             std::snprintf(buf, sizeof(buf), "\"ts\": %.3f, \"dur\": %.3f",
                           static_cast<double>(t.start_ns - origin) * 1e-3,
                           static_cast<double>(t.end_ns - t.start_ns) * 1e-3);
-            out << "  {\"name\": \"" << json_escape(t.name)
-                << "\", \"cat\": \"kernel\", \"ph\": \"X\", \"pid\": 1, \"tid\": 1, " << buf << "}"
+            out << "  {\"name\": " << json_quote(t.name)
+                << ", \"cat\": \"kernel\", \"ph\": \"X\", \"pid\": 1, \"tid\": 1, " << buf << "}"
                 << (i + 1 < timings_.size() ? ",\n" : "\n");
         }
         out << "]}\n";

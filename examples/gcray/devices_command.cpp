@@ -3,21 +3,11 @@
 
 #include "runtime/device.hpp"
 #include "runtime/error.hpp"
+#include "runtime/json.hpp"
 
 #include <cstdio>
 
 namespace gcray::cli {
-
-static std::string json_string(const std::string& s) {
-    std::string o = "\"";
-    for (char c : s) {
-        if (c == '"' || c == '\\')
-            o += '\\';
-        if (static_cast<unsigned char>(c) >= 0x20)
-            o += c;
-    }
-    return o + "\"";
-}
 
 int run_devices(const std::vector<std::string>& args) {
     Options opt(args, {"help", "json"}, {});
@@ -41,10 +31,10 @@ int run_devices(const std::vector<std::string>& args) {
                         "\"clock_mhz\": %u, \"global_mem_bytes\": %llu, \"local_mem_bytes\": "
                         "%llu, \"max_alloc_bytes\": %llu, \"max_work_group_size\": %zu, "
                         "\"fp64\": %s}%s\n",
-                        d.index, json_string(d.platform_name).c_str(), json_string(d.name).c_str(),
-                        json_string(d.type_name()).c_str(), json_string(d.vendor).c_str(),
-                        json_string(d.driver_version).c_str(),
-                        json_string(d.opencl_c_version).c_str(), d.compute_units, d.max_clock_mhz,
+                        d.index, json_quote(d.platform_name).c_str(), json_quote(d.name).c_str(),
+                        json_quote(d.type_name()).c_str(), json_quote(d.vendor).c_str(),
+                        json_quote(d.driver_version).c_str(),
+                        json_quote(d.opencl_c_version).c_str(), d.compute_units, d.max_clock_mhz,
                         static_cast<unsigned long long>(d.global_mem_bytes),
                         static_cast<unsigned long long>(d.local_mem_bytes),
                         static_cast<unsigned long long>(d.max_alloc_bytes), d.max_work_group_size,

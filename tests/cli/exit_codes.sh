@@ -28,6 +28,8 @@ expect 0 "usage: gcray devices" devices --help
 expect 0 "usage: gcray selfcheck" selfcheck --help
 expect 0 "\[0\]" devices
 expect 0 "\"index\": 0" devices --json
+expect 0 "\"passed\": 1" selfcheck --json --only elementwise
+expect 1 "no self-check matches" selfcheck --only zzz
 expect 3 "no OpenCL device matches selector 'no-such-device'" selfcheck --device no-such-device
 expect 1 "needs a value" selfcheck --device
 GCRAY_DEVICE=nothing-like-this expect 3 "nothing-like-this" selfcheck
