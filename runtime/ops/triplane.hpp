@@ -7,15 +7,21 @@
 //    (xy: a = x, b = y) the texel is [row = b][col = a].
 //  * points: f32 [P, 3] (x, y, z) in [-B, B]^3. Continuous texel coordinate
 //    u = (a / B + 1) / 2 * (R - 1) ("align_corners"), clamped to [0, R - 1]; outside the cube the
-//    coordinate is clamped and the gradient wrt the point along that axis is zero.
+//    coordinate is clamped and the gradient wrt the point along that axis is zero. NaN reads as
+//    the cube's lower face (it can never index outside the planes).
 //  * reduce = sum: features [P, C] = sum of the three bilinear lookups;
 //    reduce = concat: features [P, 3C] = the three lookups in plane order.
 //
-// Backward scheme (deterministic): each (point, plane, corner) contribution is bucketed by its
-// texel with a stable counting sort (per-block integer histograms, a fixed-order exclusive scan,
-// a stable scatter in point order); then one work-item per (texel, channel group) sums its
-// contributions in ascending point order and adds the sum to d_planes. The result depends only on
-// the inputs, never on scheduling.
+// Backward into the planes, two deterministic schemes (the device's default is chosen by measured
+// speed; both give bit-identical results run to run, not bit-identical to each other):
+//  * stream (CPUs): the points are cut into a few blocks; one work-item per (block, channel group)
+//    streams its block's points in ascending order and adds their contributions to its own copy
+//    of the planes (block 0 straight into d_planes, the others into zeroed partial copies that are
+//    then added in block order). Scratch: (blocks - 1) plane copies; blocks ~ compute units.
+//  * sort (GPUs): each (point, plane) is bucketed by its bilinear cell with a stable counting sort
+//    (per-block integer histograms, a column scan, a scan of the totals, a stable scatter in point
+//    order); then one work-item per (texel, channel vector) sums the contributions of its four
+//    neighbouring cells in fixed order. Scratch: 3P ints + blocks x 3R^2 ints.
 #pragma once
 
 #include "runtime/context.hpp"
@@ -41,15 +47,16 @@ void triplane_forward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
                       const Tensor& points, int P, const Tensor& features);
 
 // Device scratch of the backward, owned by the caller across calls; the op sizes and
-// (re)allocates it on first use and when P or R grows. Do not share one workspace between
-// backward calls that are in flight at the same time on different queues.
+// (re)allocates it on first use and on growth. One workspace must not serve two backward calls
+// in flight on different queues at the same time.
 struct TriplaneWorkspace {
-    Tensor block_counts; // i32 [blocks * 3 * R * R]: per-block texel histograms, then offsets
-    Tensor texel_start;  // i32 [3 * R * R + 1]: first sorted entry of each texel
-    Tensor sorted;       // i32 [12 * P]: packed (point, corner) entries sorted by texel
-    std::size_t points_capacity = 0;
-    int resolution = 0;
+    Tensor partial;    // f32: plane copies of the stream scheme
+    Tensor counts;     // i32: per-block cell histograms, then scatter cursors (sort scheme)
+    Tensor cell_start; // i32 [3 R R + 1]: first sorted entry of each cell (sort scheme)
+    Tensor sorted;     // i32 [3 P]: point indices bucketed by cell (sort scheme)
 };
+
+enum class TriplaneScheme { device_default, stream, sort };
 
 // Backward of the lookup. d_planes ([3, R, R, C]) is ACCUMULATED (+=), deterministically (no float
 // atomics, bit-identical run to run). d_points ([P, 3]) is ASSIGNED when non-null.
@@ -57,5 +64,10 @@ struct TriplaneWorkspace {
 void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
                        const Tensor& points, int P, const Tensor& d_features,
                        const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws);
+// The same with the plane-gradient scheme chosen explicitly (tests, benchmarks).
+void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
+                       const Tensor& points, int P, const Tensor& d_features,
+                       const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws,
+                       TriplaneScheme scheme);
 
 } // namespace gcray::ops

@@ -1,0 +1,539 @@
+// Triplane lookup against a double-precision host reference: forward (sum and concat) over odd
+// shapes and points inside, on and outside the cube; the plane adjoint of both backward schemes
+// against the host adjoint and central finite differences; d_points against finite differences;
+// bit-identical repeats; += semantics; sentinel guards; argument errors.
+#include "runtime/ops/triplane.hpp"
+#include "tests/support/test_context.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace gcray;
+using ops::TriplaneDesc;
+using ops::TriplaneReduce;
+using ops::TriplaneScheme;
+
+namespace {
+
+// ---- Host reference (double) ----
+
+struct Axis {
+    int i0;
+    double f, du;
+};
+
+Axis axis(double a, const TriplaneDesc& d) {
+    const double hi = d.resolution - 1;
+    const double u_raw = (a / d.bound + 1.0) / 2.0 * hi;
+    const double u = std::isnan(u_raw) ? 0.0 : std::clamp(u_raw, 0.0, hi);
+    const int i0 = std::min(static_cast<int>(std::floor(u)), d.resolution - 2);
+    const bool inside = u_raw >= 0.0 && u_raw <= hi;
+    return {i0, u - i0, inside ? hi / (2.0 * d.bound) : 0.0};
+}
+
+constexpr int kPlaneAxes[3][2] = {{0, 1}, {0, 2}, {1, 2}}; // (a, b) of xy, xz, yz
+
+// The 12 (element offset of the texel row, weight) pairs of a point, plane-major.
+struct Corner {
+    std::size_t offset;
+    double w;
+};
+
+void corners(const TriplaneDesc& d, const double* pt, Corner* out) {
+    const std::size_t R = d.resolution, C = d.channels;
+    for (int k = 0; k < 3; ++k) {
+        const Axis a = axis(pt[kPlaneAxes[k][0]], d), b = axis(pt[kPlaneAxes[k][1]], d);
+        const std::size_t base = ((k * R + b.i0) * R + a.i0) * C;
+        out[4 * k + 0] = {base, (1 - a.f) * (1 - b.f)};
+        out[4 * k + 1] = {base + C, a.f * (1 - b.f)};
+        out[4 * k + 2] = {base + R * C, (1 - a.f) * b.f};
+        out[4 * k + 3] = {base + R * C + C, a.f * b.f};
+    }
+}
+
+int width(const TriplaneDesc& d) {
+    return ops::triplane_feature_width(d);
+}
+bool concat(const TriplaneDesc& d) {
+    return d.reduce == TriplaneReduce::concat;
+}
+std::size_t plane_size(const TriplaneDesc& d) {
+    return 3 * static_cast<std::size_t>(d.resolution) * d.resolution * d.channels;
+}
+
+std::vector<double> to_double(const std::vector<float>& v) {
+    return {v.begin(), v.end()};
+}
+
+std::vector<double> forward_ref(const TriplaneDesc& d, const std::vector<double>& planes,
+                                const std::vector<double>& points, int P) {
+    const int C = d.channels, W = width(d);
+    std::vector<double> out(static_cast<std::size_t>(P) * W, 0.0);
+    Corner cs[12];
+    for (int p = 0; p < P; ++p) {
+        corners(d, &points[3 * p], cs);
+        for (int j = 0; j < 12; ++j)
+            for (int c = 0; c < C; ++c)
+                out[static_cast<std::size_t>(p) * W + (concat(d) ? (j / 4) * C : 0) + c] +=
+                    cs[j].w * planes[cs[j].offset + c];
+    }
+    return out;
+}
+
+// The plane adjoint, and per element the sum of |terms| (for a rounding tolerance).
+void planes_adjoint_ref(const TriplaneDesc& d, const std::vector<double>& points, int P,
+                        const std::vector<double>& df, std::vector<double>& grad,
+                        std::vector<double>& abs_sum) {
+    const int C = d.channels, W = width(d);
+    grad.assign(plane_size(d), 0.0);
+    abs_sum.assign(plane_size(d), 0.0);
+    Corner cs[12];
+    for (int p = 0; p < P; ++p) {
+        corners(d, &points[3 * p], cs);
+        for (int j = 0; j < 12; ++j)
+            for (int c = 0; c < C; ++c) {
+                const double t =
+                    cs[j].w *
+                    df[static_cast<std::size_t>(p) * W + (concat(d) ? (j / 4) * C : 0) + c];
+                grad[cs[j].offset + c] += t;
+                abs_sum[cs[j].offset + c] += std::fabs(t);
+            }
+    }
+}
+
+// L = sum(features * df) on the host, in double.
+double loss_ref(const TriplaneDesc& d, const std::vector<double>& planes,
+                const std::vector<double>& points, int P, const std::vector<double>& df) {
+    const std::vector<double> f = forward_ref(d, planes, points, P);
+    double s = 0;
+    for (std::size_t i = 0; i < f.size(); ++i)
+        s += f[i] * df[i];
+    return s;
+}
+
+// ---- Inputs ----
+
+// Points: a mix of inside the cube, exactly on its faces and at texel centres, and outside it.
+std::vector<float> mixed_points(int P, const TriplaneDesc& d, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    const float B = d.bound;
+    std::uniform_real_distribution<float> inside(-B, B), outside(-1.6f * B, 1.6f * B);
+    std::uniform_int_distribution<int> texel(0, d.resolution - 1), sign(0, 1);
+    std::vector<float> pts(3 * static_cast<std::size_t>(P));
+    for (int p = 0; p < P; ++p)
+        for (int a = 0; a < 3; ++a) {
+            float& x = pts[3 * p + a];
+            switch ((p + a) % 5) {
+            case 3:
+                x = sign(rng) ? B : -B;
+                break;
+            case 4:
+                x = B *
+                    (2.f * static_cast<float>(texel(rng)) / static_cast<float>(d.resolution - 1) -
+                     1.f);
+                break;
+            default:
+                x = (p % 7 == 6) ? outside(rng) : inside(rng);
+            }
+        }
+    return pts;
+}
+
+// Points whose texel fractions are in [0.2, 0.8] on every axis (bilinear is smooth there), inside
+// the cube, except every fifth point, which is outside on one axis (clamped: zero derivative).
+std::vector<float> smooth_points(int P, const TriplaneDesc& d, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<int> cell(0, d.resolution - 2);
+    std::uniform_real_distribution<double> frac(0.2, 0.8), far(1.2, 1.5);
+    std::vector<float> pts(3 * static_cast<std::size_t>(P));
+    for (int p = 0; p < P; ++p)
+        for (int a = 0; a < 3; ++a) {
+            const double u = cell(rng) + frac(rng);
+            double x = (2.0 * u / (d.resolution - 1) - 1.0) * d.bound;
+            if (p % 5 == 4 && a == p % 3)
+                x = (p % 2 ? -1.0 : 1.0) * far(rng) * d.bound;
+            pts[3 * p + a] = static_cast<float>(x);
+        }
+    return pts;
+}
+
+struct Case {
+    int C, R, P;
+    TriplaneReduce reduce;
+};
+
+TriplaneDesc desc(const Case& c) {
+    TriplaneDesc d;
+    d.channels = c.C;
+    d.resolution = c.R;
+    d.bound = 1.25f;
+    d.reduce = c.reduce;
+    return d;
+}
+
+std::string case_name(const ::testing::TestParamInfo<Case>& info) {
+    const Case& c = info.param;
+    return "C" + std::to_string(c.C) + "_R" + std::to_string(c.R) + "_P" + std::to_string(c.P) +
+           (c.reduce == TriplaneReduce::sum ? "_sum" : "_concat");
+}
+
+// Forward tolerance: float coordinates put u off by ~R ulps, weights by as much.
+double forward_atol(const TriplaneDesc& d) {
+    return 2e-6 * d.resolution + 2e-6;
+}
+
+// Runs the backward into a guarded d_planes that starts at `init`; returns the new d_planes.
+std::vector<float> run_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
+                                const Tensor& points, int P, const Tensor& df,
+                                const std::vector<float>& init, const test::Guarded* d_points,
+                                TriplaneScheme scheme) {
+    test::Guarded dp = test::guarded(ctx, plane_size(d));
+    test::upload_guarded(ctx, dp, init);
+    ops::TriplaneWorkspace ws;
+    ops::triplane_backward(ctx, d, planes, points, P, df, dp.view,
+                           d_points ? &d_points->view : nullptr, ws, scheme);
+    return test::download_guarded(ctx, dp);
+}
+
+class TriplaneCase : public ::testing::TestWithParam<Case> {};
+
+TEST_P(TriplaneCase, ForwardMatchesHost) {
+    Context& ctx = test::context();
+    const TriplaneDesc d = desc(GetParam());
+    const int P = GetParam().P;
+    const auto planes = test::random_floats(plane_size(d), 1);
+    const auto pts = mixed_points(P, d, 2);
+    Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts);
+    test::Guarded out = test::guarded(ctx, static_cast<std::size_t>(P) * width(d));
+    test::upload_guarded(ctx, out, {});
+    ops::triplane_forward(ctx, d, tp, tx, P, out.view);
+    const auto ref = forward_ref(d, to_double(planes), to_double(pts), P);
+    EXPECT_TRUE(test::all_close(test::download_guarded(ctx, out), ref, forward_atol(d), 1e-5));
+}
+
+TEST_P(TriplaneCase, BackwardPlanesMatchHostAdjointBothSchemes) {
+    Context& ctx = test::context();
+    const TriplaneDesc d = desc(GetParam());
+    const int P = GetParam().P;
+    const auto planes = test::random_floats(plane_size(d), 3);
+    const auto pts = mixed_points(P, d, 4);
+    const auto df = test::random_floats(static_cast<std::size_t>(P) * width(d), 5);
+    const auto init = test::random_floats(plane_size(d), 6); // d_planes accumulates onto this
+    Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts), tdf = test::upload(ctx, df);
+    std::vector<double> grad, abs_sum;
+    planes_adjoint_ref(d, to_double(pts), P, to_double(df), grad, abs_sum);
+    std::vector<double> ref(grad.size());
+    for (std::size_t i = 0; i < ref.size(); ++i)
+        ref[i] = init[i] + grad[i];
+    // Summation order and coordinate rounding: relative to the sum of |terms| of an element.
+    const double scale = 1.0 + *std::max_element(abs_sum.begin(), abs_sum.end());
+    const double atol = (2e-7 * d.resolution + 1e-6) * scale;
+    for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+        SCOPED_TRACE(s == TriplaneScheme::stream ? "stream" : "sort");
+        EXPECT_TRUE(test::all_close(run_backward(ctx, d, tp, tx, P, tdf, init, nullptr, s), ref,
+                                    atol, 1e-6));
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, TriplaneCase,
+                         ::testing::Values(Case{1, 2, 1, TriplaneReduce::sum},
+                                           Case{3, 7, 17, TriplaneReduce::concat},
+                                           Case{16, 32, 1000, TriplaneReduce::sum},
+                                           Case{32, 64, 4099, TriplaneReduce::concat},
+                                           Case{3, 64, 4099, TriplaneReduce::sum},
+                                           Case{1, 32, 1000, TriplaneReduce::concat},
+                                           Case{16, 7, 17, TriplaneReduce::concat},
+                                           Case{32, 2, 4099, TriplaneReduce::sum},
+                                           Case{16, 64, 1000, TriplaneReduce::concat},
+                                           Case{32, 7, 1, TriplaneReduce::sum}),
+                         case_name);
+
+// d L / d planes for L = sum(features * df) by central differences of the host forward (L is
+// linear in the planes, so the differences are exact up to rounding: tolerance 1e-9 relative to
+// the step's scale) and of the device forward (h = 0.05; only the features touching the entry
+// change between the two runs, so rounding stays ~1e-6 / h).
+TEST(Triplane, PlaneGradientMatchesFiniteDifferences) {
+    Context& ctx = test::context();
+    for (const Case& c :
+         {Case{3, 7, 300, TriplaneReduce::sum}, Case{16, 32, 1000, TriplaneReduce::concat}}) {
+        const TriplaneDesc d = desc(c);
+        const int P = c.P;
+        const auto planes = test::random_floats(plane_size(d), 7);
+        const auto pts = mixed_points(P, d, 8);
+        const auto df = test::random_floats(static_cast<std::size_t>(P) * width(d), 9);
+        Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts),
+               tdf = test::upload(ctx, df);
+        const std::vector<float> zeros(plane_size(d), 0.f);
+        const auto got =
+            run_backward(ctx, d, tp, tx, P, tdf, zeros, nullptr, TriplaneScheme::device_default);
+
+        // Entries to probe: the largest gradients (touched texels) and random ones (often zero).
+        std::vector<std::size_t> idx(got.size());
+        for (std::size_t i = 0; i < idx.size(); ++i)
+            idx[i] = i;
+        std::partial_sort(
+            idx.begin(), idx.begin() + 24, idx.end(),
+            [&](std::size_t a, std::size_t b) { return std::fabs(got[a]) > std::fabs(got[b]); });
+        idx.resize(24);
+        std::mt19937 rng(10);
+        for (int i = 0; i < 16; ++i)
+            idx.push_back(std::uniform_int_distribution<std::size_t>(0, got.size() - 1)(rng));
+
+        std::vector<double> pd = to_double(planes);
+        const std::vector<double> xd = to_double(pts), dfd = to_double(df);
+        std::vector<float> fd_host, fd_dev;
+        std::vector<double> want_host, want_dev;
+        Tensor feats = ctx.tensor({static_cast<std::int64_t>(P) * width(d)});
+        auto device_loss = [&](const std::vector<float>& pl) {
+            Tensor t = test::upload(ctx, pl);
+            ops::triplane_forward(ctx, d, t, tx, P, feats);
+            const auto f = test::download(ctx, feats);
+            double s = 0;
+            for (std::size_t i = 0; i < f.size(); ++i)
+                s += static_cast<double>(f[i]) * df[i];
+            return s;
+        };
+        for (std::size_t n = 0; n < idx.size(); ++n) {
+            const std::size_t i = idx[n];
+            const double h = 1e-3, x0 = pd[i];
+            pd[i] = x0 + h;
+            const double lp = loss_ref(d, pd, xd, P, dfd);
+            pd[i] = x0 - h;
+            const double lm = loss_ref(d, pd, xd, P, dfd);
+            pd[i] = x0;
+            fd_host.push_back(got[i]);
+            want_host.push_back((lp - lm) / (2 * h));
+            if (n % 5 == 0) { // the device forward: fewer probes, two launches each
+                const float hf = 0.05f;
+                std::vector<float> pl = planes;
+                const float up = planes[i] + hf, down = planes[i] - hf;
+                pl[i] = up;
+                const double dp = device_loss(pl);
+                pl[i] = down;
+                const double dm = device_loss(pl);
+                fd_dev.push_back(got[i]);
+                want_dev.push_back((dp - dm) / (static_cast<double>(up) - down));
+            }
+        }
+        EXPECT_TRUE(test::all_close(fd_host, want_host, 2e-5, 1e-5)) << "host central differences";
+        EXPECT_TRUE(test::all_close(fd_dev, want_dev, 2e-4, 1e-3)) << "device central differences";
+    }
+}
+
+// d_points against central differences (h = 1e-4 B) of the host forward at points away from texel
+// edges, and 0 where a coordinate is outside the cube. Tolerance: 1e-5 of the derivative's scale
+// (R-1)/(2B) * sum |df| per point, plus 1e-4 relative.
+TEST(Triplane, PointGradientMatchesFiniteDifferences) {
+    Context& ctx = test::context();
+    for (const Case& c :
+         {Case{3, 7, 200, TriplaneReduce::concat}, Case{16, 32, 300, TriplaneReduce::sum},
+          Case{32, 64, 257, TriplaneReduce::concat}}) {
+        const TriplaneDesc d = desc(c);
+        const int P = c.P, W = width(d);
+        const auto planes = test::random_floats(plane_size(d), 11);
+        const auto pts = smooth_points(P, d, 12);
+        const auto df = test::random_floats(static_cast<std::size_t>(P) * W, 13);
+        Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts),
+               tdf = test::upload(ctx, df);
+        test::Guarded dpts = test::guarded(ctx, 3 * static_cast<std::size_t>(P));
+        test::upload_guarded(ctx, dpts, {});
+        run_backward(ctx, d, tp, tx, P, tdf, std::vector<float>(plane_size(d), 0.f), &dpts,
+                     TriplaneScheme::device_default);
+        const auto got = test::download_guarded(ctx, dpts);
+
+        const std::vector<double> pd = to_double(planes), dfd = to_double(df);
+        std::vector<double> want(3 * static_cast<std::size_t>(P));
+        const double h = 1e-4 * d.bound;
+        for (int p = 0; p < P; ++p) {
+            std::vector<double> one(pts.begin() + 3 * p, pts.begin() + 3 * p + 3);
+            const std::vector<double> dfp(dfd.begin() + static_cast<std::ptrdiff_t>(p) * W,
+                                          dfd.begin() + static_cast<std::ptrdiff_t>(p + 1) * W);
+            for (int a = 0; a < 3; ++a) {
+                const double x0 = one[a];
+                one[a] = x0 + h;
+                const double lp = loss_ref(d, pd, one, 1, dfp);
+                one[a] = x0 - h;
+                const double lm = loss_ref(d, pd, one, 1, dfp);
+                one[a] = x0;
+                want[3 * p + a] = (lp - lm) / (2 * h);
+            }
+        }
+        const double atol = 1e-5 * (d.resolution - 1) / (2.0 * d.bound) * W;
+        EXPECT_TRUE(test::all_close(got, want, atol, 1e-4));
+        for (int p = 4; p < P; p += 5) // outside the cube along axis p % 3: exactly zero
+            EXPECT_EQ(got[3 * p + p % 3], 0.f) << "point " << p;
+    }
+}
+
+// Many points in one texel (long buckets, one texel row written by every point) and a scattered
+// rest: forward, both backward schemes and d_points repeat bit for bit.
+TEST(Triplane, RepeatsAreBitIdentical) {
+    Context& ctx = test::context();
+    TriplaneDesc d;
+    d.channels = 16;
+    d.resolution = 32;
+    d.bound = 1.f;
+    const int P = 5003;
+    auto pts = mixed_points(P, d, 14);
+    std::mt19937 rng(15);
+    std::uniform_real_distribution<float> jitter(0.30f, 0.31f);
+    for (int p = 0; p < 3500; ++p)
+        for (int a = 0; a < 3; ++a)
+            pts[3 * p + a] = jitter(rng);
+    for (TriplaneReduce mode : {TriplaneReduce::sum, TriplaneReduce::concat}) {
+        d.reduce = mode;
+        const auto planes = test::random_floats(plane_size(d), 16);
+        const auto df = test::random_floats(static_cast<std::size_t>(P) * width(d), 17);
+        Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts),
+               tdf = test::upload(ctx, df);
+        Tensor f = ctx.tensor({static_cast<std::int64_t>(P) * width(d)});
+        ops::triplane_forward(ctx, d, tp, tx, P, f);
+        const auto f1 = test::download(ctx, f);
+        ops::triplane_forward(ctx, d, tp, tx, P, f);
+        EXPECT_TRUE(test::bit_identical(f1, test::download(ctx, f)));
+
+        const std::vector<float> zeros(plane_size(d), 0.f);
+        std::vector<double> grad, abs_sum;
+        planes_adjoint_ref(d, to_double(pts), P, to_double(df), grad, abs_sum);
+        for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+            SCOPED_TRACE(s == TriplaneScheme::stream ? "stream" : "sort");
+            test::Guarded dp1 = test::guarded(ctx, 3 * P), dp2 = test::guarded(ctx, 3 * P);
+            test::upload_guarded(ctx, dp1, {});
+            test::upload_guarded(ctx, dp2, {});
+            ops::TriplaneWorkspace ws; // reused across the two calls, as a caller would
+            Tensor g1 = ctx.tensor({static_cast<std::int64_t>(plane_size(d))});
+            Tensor g2 = ctx.tensor({static_cast<std::int64_t>(plane_size(d))});
+            ctx.write(g1, zeros);
+            ctx.write(g2, zeros);
+            ops::triplane_backward(ctx, d, tp, tx, P, tdf, g1, &dp1.view, ws, s);
+            ops::triplane_backward(ctx, d, tp, tx, P, tdf, g2, &dp2.view, ws, s);
+            const auto a = test::download(ctx, g1), b = test::download(ctx, g2);
+            EXPECT_TRUE(test::bit_identical(a, b));
+            EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, dp1),
+                                            test::download_guarded(ctx, dp2)));
+            // and still right: the crowded texel sums ~3500 terms
+            const double scale = 1.0 + *std::max_element(abs_sum.begin(), abs_sum.end());
+            EXPECT_TRUE(test::all_close(a, grad, 1e-6 * scale, 1e-6));
+        }
+    }
+}
+
+// d_planes accumulates: a second call adds the same gradient again; d_points is assigned.
+TEST(Triplane, BackwardAccumulatesPlanesAndAssignsPoints) {
+    Context& ctx = test::context();
+    TriplaneDesc d;
+    d.channels = 8;
+    d.resolution = 9;
+    const int P = 333;
+    const auto planes = test::random_floats(plane_size(d), 18);
+    const auto pts = mixed_points(P, d, 19);
+    const auto df = test::random_floats(static_cast<std::size_t>(P) * width(d), 20);
+    const auto init = test::random_floats(plane_size(d), 21, 5.f, 6.f);
+    Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts), tdf = test::upload(ctx, df);
+    std::vector<double> grad, abs_sum;
+    planes_adjoint_ref(d, to_double(pts), P, to_double(df), grad, abs_sum);
+    for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+        Tensor g = test::upload(ctx, init);
+        Tensor dpts = test::upload(ctx, std::vector<float>(3 * P, 123.f));
+        ops::TriplaneWorkspace ws;
+        ops::triplane_backward(ctx, d, tp, tx, P, tdf, g, &dpts, ws, s);
+        const auto once = test::download(ctx, dpts);
+        ops::triplane_backward(ctx, d, tp, tx, P, tdf, g, &dpts, ws, s);
+        std::vector<double> ref(grad.size());
+        for (std::size_t i = 0; i < ref.size(); ++i)
+            ref[i] = init[i] + 2 * grad[i];
+        EXPECT_TRUE(test::all_close(test::download(ctx, g), ref, 1e-5, 1e-6));
+        EXPECT_TRUE(test::bit_identical(once, test::download(ctx, dpts))) << "assigned, not added";
+        EXPECT_EQ(std::count(once.begin(), once.end(), 123.f), 0);
+    }
+}
+
+// P = 0 touches nothing; NaN coordinates read the cube's lower face and stay in bounds.
+TEST(Triplane, EmptyBatchAndNaNPoints) {
+    Context& ctx = test::context();
+    TriplaneDesc d;
+    d.channels = 4;
+    d.resolution = 5;
+    const auto planes = test::random_floats(plane_size(d), 22);
+    Tensor tp = test::upload(ctx, planes);
+    Tensor none = ctx.tensor({1});
+    test::Guarded g = test::guarded(ctx, plane_size(d));
+    test::upload_guarded(ctx, g, planes);
+    ops::TriplaneWorkspace ws;
+    ops::triplane_forward(ctx, d, tp, none, 0, none);
+    ops::triplane_backward(ctx, d, tp, none, 0, none, g.view, nullptr, ws);
+    EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, g), planes));
+
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    const std::vector<float> pts = {nan, 0.5f, -0.25f, 0.1f, nan, nan};
+    Tensor tx = test::upload(ctx, pts);
+    test::Guarded out = test::guarded(ctx, 2 * 4);
+    test::upload_guarded(ctx, out, {});
+    ops::triplane_forward(ctx, d, tp, tx, 2, out.view);
+    std::vector<double> as_face = {-1.0, 0.5, -0.25, 0.1, -1.0, -1.0};
+    EXPECT_TRUE(test::all_close(test::download_guarded(ctx, out),
+                                forward_ref(d, to_double(planes), as_face, 2), 1e-5, 1e-5));
+}
+
+TEST(Triplane, RejectsBadArguments) {
+    Context& ctx = test::context();
+    TriplaneDesc d;
+    d.channels = 4;
+    d.resolution = 8;
+    const int P = 10;
+    Tensor planes = ctx.tensor({3, 8, 8, 4}), pts = ctx.tensor({P, 3}), feats = ctx.tensor({P, 4});
+    Tensor dpl = ctx.tensor({3, 8, 8, 4}), dpts = ctx.tensor({P, 3});
+    Tensor small = ctx.tensor({5}), ints = ctx.tensor({3 * 8 * 8 * 4}, DType::i32);
+    ops::TriplaneWorkspace ws;
+    auto fwd = [&](const TriplaneDesc& dd, const Tensor& pl, const Tensor& x, int n,
+                   const Tensor& f) { ops::triplane_forward(ctx, dd, pl, x, n, f); };
+    auto bwd = [&](const TriplaneDesc& dd, const Tensor& x, const Tensor& df, const Tensor& g,
+                   const Tensor* gp) {
+        ops::triplane_backward(ctx, dd, planes, x, P, df, g, gp, ws);
+    };
+    EXPECT_NO_THROW(fwd(d, planes, pts, P, feats));
+    EXPECT_NO_THROW(bwd(d, pts, feats, dpl, &dpts));
+    TriplaneDesc bad = d;
+    bad.channels = 0;
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    bad = d;
+    bad.resolution = 1;
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    EXPECT_THROW(bwd(bad, pts, feats, dpl, &dpts), InvalidArgument);
+    bad.resolution = 0;
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    bad = d;
+    bad.bound = 0.f;
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    bad.bound = std::numeric_limits<float>::infinity();
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    EXPECT_THROW(fwd(d, planes, pts, -1, feats), InvalidArgument);
+    EXPECT_THROW(fwd(d, small, pts, P, feats), InvalidArgument);
+    EXPECT_THROW(fwd(d, ints, pts, P, feats), InvalidArgument);
+    EXPECT_THROW(fwd(d, planes, small, P, feats), InvalidArgument);
+    EXPECT_THROW(fwd(d, planes, pts, P, small), InvalidArgument);
+    bad = d;
+    bad.reduce = TriplaneReduce::concat; // needs [P, 12]
+    EXPECT_THROW(fwd(bad, planes, pts, P, feats), InvalidArgument);
+    EXPECT_THROW(bwd(bad, pts, feats, dpl, &dpts), InvalidArgument);
+    EXPECT_THROW(bwd(d, small, feats, dpl, &dpts), InvalidArgument);
+    EXPECT_THROW(bwd(d, pts, small, dpl, &dpts), InvalidArgument);
+    EXPECT_THROW(bwd(d, pts, feats, small, &dpts), InvalidArgument);
+    EXPECT_THROW(bwd(d, pts, feats, dpl, &small), InvalidArgument);
+    EXPECT_THROW(bwd(d, pts, feats, planes, &dpts), InvalidArgument) << "d_planes aliases planes";
+    try {
+        fwd(d, planes, pts, P, small);
+        ADD_FAILURE() << "no throw";
+    } catch (const InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("triplane_forward"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("features"), std::string::npos) << e.what();
+    }
+}
+
+} // namespace
