@@ -1,0 +1,192 @@
+// bench_gemm: our GEMM beside OpenBLAS sgemm (host, same data) and CLBlast (same OpenCL device,
+// context and queue), square sizes and the model's shapes, in one run. Each result is checked
+// against OpenBLAS once (untimed) before it is timed, so a wrong kernel is never reported.
+#include "runtime/ops/gemm.hpp"
+#include "bench/support/bench_util.hpp"
+
+#include <cblas.h>
+#include <clblast.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace gcray;
+
+namespace {
+
+const char* kUsage = "usage: bench_gemm [options]\n"
+                     "  Times C = A*B (f32, row-major) with our kernels, OpenBLAS cblas_sgemm and\n"
+                     "  CLBlast Gemm. --rounds N (default 3): timing blocks per implementation,\n"
+                     "  interleaved, so slow phases of a shared machine hit all three alike.\n";
+
+struct Case {
+    int M, N, K;
+    bool ta, tb;
+    const char* what;
+};
+
+std::vector<float> random_vector(std::size_t n, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-1.f, 1.f);
+    std::vector<float> v(n);
+    for (float& x : v)
+        x = u(rng);
+    return v;
+}
+
+// max |got - ref| / max(1, max |ref|)
+double normalised_error(const std::vector<float>& got, const std::vector<float>& ref) {
+    double err = 0, scale = 1;
+    for (std::size_t i = 0; i < ref.size(); ++i) {
+        err = std::max(err, static_cast<double>(std::fabs(got[i] - ref[i])));
+        scale = std::max(scale, static_cast<double>(std::fabs(ref[i])));
+    }
+    return err / scale;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    bench::BenchOptions opt = bench::parse_options(argc, argv, kUsage);
+    int rounds = 3;
+    for (std::size_t i = 0; i < opt.rest.size(); ++i) {
+        if (opt.rest[i] == "--rounds" && i + 1 < opt.rest.size()) {
+            rounds = std::max(1, std::atoi(opt.rest[++i].c_str()));
+        } else {
+            std::fprintf(stderr, "unknown option '%s'\n%s", opt.rest[i].c_str(), kUsage);
+            return 1;
+        }
+    }
+    try {
+        Context ctx(opt.device);
+        bench::print_banner(ctx, "GEMM: ours vs OpenBLAS sgemm (host) vs CLBlast (same device)");
+        std::printf("# OpenBLAS threads: %d (%s)\n", openblas_get_num_threads(),
+                    openblas_get_config());
+        const ops::GemmParams params = ops::gemm_default_params(ctx.device());
+        std::printf("# our params: tiled=%d mr=%d vw=%d nv=%d ku=%d wg=%dx%d pack_a=%d\n",
+                    params.tiled, params.mr, params.vw, params.nv, params.ku, params.wg_m,
+                    params.wg_n, params.pack_a);
+        std::printf("# times: median of %d rounds x %d reps (after %d warm-up) each\n", rounds,
+                    opt.reps, opt.warmup);
+
+        std::vector<Case> cases = {
+            {256, 256, 256, false, false, "square"},    {512, 512, 512, false, false, "square"},
+            {1024, 1024, 1024, false, false, "square"}, {1024, 1024, 1024, false, true, "square"},
+            {1024, 1024, 1024, true, false, "square"},  {1024, 1024, 1024, true, true, "square"},
+            {2048, 2048, 2048, false, false, "square"}, {512, 384, 128, false, false, "model"},
+            {2048, 128, 384, false, false, "model"},    {1024, 768, 256, false, false, "model"},
+            {256, 256, 256, false, true, "model"},      {2048, 512, 128, false, false, "model"},
+            {2048, 384, 384, false, true, "model"},     {2048, 384, 384, true, false, "model"},
+            {512, 768, 768, false, true, "model"},      {768, 768, 512, true, false, "model"},
+        };
+        if (opt.quick)
+            cases = {{256, 256, 256, false, false, "square"},
+                     {1024, 1024, 1024, false, false, "square"},
+                     {512, 384, 128, false, false, "model"}};
+
+        bench::Csv csv(opt.csv, "kind,M,N,K,trans,impl,median_ms,gflops,ours_gflops_over_impl");
+        std::printf("%-6s %5s %5s %5s %2s | %9s %7s | %9s %7s | %9s %7s | %8s %8s\n", "kind", "M",
+                    "N", "K", "op", "ours ms", "GF/s", "oblas ms", "GF/s", "clblast", "GF/s",
+                    "ours/ob", "ours/clb");
+        for (const Case& c : cases) {
+            const int a_rows = c.ta ? c.K : c.M, a_cols = c.ta ? c.M : c.K;
+            const int b_rows = c.tb ? c.N : c.K, b_cols = c.tb ? c.K : c.N;
+            const std::size_t na = static_cast<std::size_t>(a_rows) * a_cols;
+            const std::size_t nb = static_cast<std::size_t>(b_rows) * b_cols;
+            const std::size_t nc = static_cast<std::size_t>(c.M) * c.N;
+            const auto A = random_vector(na, 1), B = random_vector(nb, 2);
+            std::vector<float> ref(nc), host_c(nc);
+            Tensor ta = ctx.tensor({static_cast<std::int64_t>(na)}, DType::f32, "A");
+            Tensor tb = ctx.tensor({static_cast<std::int64_t>(nb)}, DType::f32, "B");
+            Tensor tc = ctx.tensor({static_cast<std::int64_t>(nc)}, DType::f32, "C");
+            Tensor tc2 = ctx.tensor({static_cast<std::int64_t>(nc)}, DType::f32, "C_clblast");
+            ctx.write(ta, A);
+            ctx.write(tb, B);
+
+            ops::GemmDesc d;
+            d.M = c.M;
+            d.N = c.N;
+            d.K = c.K;
+            d.trans_a = c.ta;
+            d.trans_b = c.tb;
+            auto ours = [&] { ops::gemm(ctx, d, ta, tb, tc, nullptr, nullptr, params); };
+            auto openblas = [&] {
+                cblas_sgemm(CblasRowMajor, c.ta ? CblasTrans : CblasNoTrans,
+                            c.tb ? CblasTrans : CblasNoTrans, c.M, c.N, c.K, 1.f, A.data(), a_cols,
+                            B.data(), b_cols, 0.f, host_c.data(), c.N);
+            };
+            cl_command_queue queue = ctx.queue();
+            auto clblast_gemm = [&] {
+                const clblast::StatusCode s = clblast::Gemm<float>(
+                    clblast::Layout::kRowMajor,
+                    c.ta ? clblast::Transpose::kYes : clblast::Transpose::kNo,
+                    c.tb ? clblast::Transpose::kYes : clblast::Transpose::kNo, c.M, c.N, c.K, 1.f,
+                    ta.mem(), 0, a_cols, tb.mem(), 0, b_cols, 0.f, tc2.mem(), 0, c.N, &queue);
+                if (s != clblast::StatusCode::kSuccess)
+                    throw Error("CLBlast Gemm failed with status " +
+                                std::to_string(static_cast<int>(s)));
+            };
+
+            // Correctness first (also warms up kernel builds, CLBlast's included).
+            openblas();
+            ref = host_c;
+            ours();
+            clblast_gemm();
+            ctx.finish();
+            const double err_ours = normalised_error(ctx.read<float>(tc), ref);
+            const double err_clb = normalised_error(ctx.read<float>(tc2), ref);
+            const double tol = 1e-5 * std::sqrt(static_cast<double>(c.K)) + 1e-6;
+            if (err_ours > tol || err_clb > tol) {
+                std::fprintf(stderr,
+                             "result mismatch at %dx%dx%d: ours %.3g, CLBlast %.3g vs OpenBLAS "
+                             "(tolerance %.3g); not timing it\n",
+                             c.M, c.N, c.K, err_ours, err_clb, tol);
+                return 2;
+            }
+
+            std::vector<double> t_ours, t_ob, t_clb;
+            for (int r = 0; r < rounds; ++r) {
+                const bench::Timing a = bench::time_device(ctx, ours, opt.warmup, opt.reps);
+                const bench::Timing b = bench::time_host(openblas, opt.warmup, opt.reps);
+                const bench::Timing e = bench::time_device(ctx, clblast_gemm, opt.warmup, opt.reps);
+                t_ours.push_back(a.median_ms);
+                t_ob.push_back(b.median_ms);
+                t_clb.push_back(e.median_ms);
+            }
+            const double ms_ours = median(t_ours), ms_ob = median(t_ob), ms_clb = median(t_clb);
+            const double flop = 2.0 * c.M * c.N * c.K;
+            auto gf = [&](double ms) { return flop / (ms * 1e6); };
+            const char* op = c.ta ? (c.tb ? "TT" : "TN") : (c.tb ? "NT" : "NN");
+            std::printf("%-6s %5d %5d %5d %2s | %9.3f %7.1f | %9.3f %7.1f | %9.3f %7.1f | %8.2f "
+                        "%8.2f\n",
+                        c.what, c.M, c.N, c.K, op, ms_ours, gf(ms_ours), ms_ob, gf(ms_ob), ms_clb,
+                        gf(ms_clb), ms_ob / ms_ours, ms_clb / ms_ours);
+            std::fflush(stdout);
+            const std::vector<std::string> key = {c.what, std::to_string(c.M), std::to_string(c.N),
+                                                  std::to_string(c.K), op};
+            auto row = [&](const char* impl, double ms) {
+                std::vector<std::string> r = key;
+                r.insert(r.end(), {impl, bench::fmt(ms, 4), bench::fmt(gf(ms), 2),
+                                   bench::fmt(ms / ms_ours, 3)});
+                csv.row(r);
+            };
+            row("ours", ms_ours);
+            row("openblas", ms_ob);
+            row("clblast", ms_clb);
+        }
+    } catch (const Error& e) {
+        std::fprintf(stderr, "bench_gemm: %s\n", e.what());
+        return 3;
+    }
+    return 0;
+}

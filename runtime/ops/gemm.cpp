@@ -1,0 +1,301 @@
+// Launchers for kernels/gemm.cl: argument and size checks, panel packing into cached scratch
+// buffers, then one compute launch (gemm_reg on CPUs, gemm_tiled on GPUs).
+#include "runtime/ops/gemm.hpp"
+
+#include "runtime/tunables.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+
+namespace gcray::ops {
+namespace {
+
+[[noreturn]] void fail(const std::string& what) {
+    throw InvalidArgument("gemm: " + what);
+}
+
+// Packed panels live in scratch buffers that are reused across calls: allocating (and on CPUs
+// first-touching) megabytes per call would cost more than the packing itself. The launches that
+// use a buffer are ordered by the context's in-order queue, so reuse by the next call is safe.
+// Each buffer retains its cl_context, so a context handle cannot be recycled while an entry for
+// it exists. The cache is never destroyed: releasing buffers from a static destructor could run
+// after the OpenCL driver has shut down.
+class ScratchCache {
+  public:
+    Tensor get(Context& ctx, int slot, std::size_t elements, const char* name) {
+        const std::lock_guard<std::mutex> lock(mutex_);
+        const std::size_t bytes = std::max<std::size_t>(elements, 1) * sizeof(float);
+        auto it = std::find_if(entries_.begin(), entries_.end(), [&](const Entry& e) {
+            return e.context == ctx.cl_ctx() && e.slot == slot;
+        });
+        if (it == entries_.end() || it->bytes < bytes) {
+            if (it != entries_.end())
+                entries_.erase(it);
+            // Grow with headroom so a sequence of slightly larger calls does not reallocate
+            // every time.
+            const std::size_t want = std::min<std::size_t>(
+                bytes + bytes / 4, std::max<std::size_t>(bytes, ctx.device().max_alloc_bytes));
+            entries_.push_back({ctx.cl_ctx(), slot, ctx.allocate(want), want});
+            // Keep the buffers of a few contexts (tests and tools open more than one).
+            if (entries_.size() > kMaxEntries)
+                entries_.erase(entries_.begin());
+            it = entries_.end() - 1;
+        }
+        return Tensor(it->mem, nullptr, 0, {static_cast<std::int64_t>(elements)}, DType::f32, name);
+    }
+
+  private:
+    struct Entry {
+        cl_context context;
+        int slot;
+        std::shared_ptr<MemObject> mem;
+        std::size_t bytes;
+    };
+    static constexpr std::size_t kMaxEntries = 8;
+    std::mutex mutex_;
+    std::vector<Entry> entries_;
+};
+
+ScratchCache& scratch() {
+    static ScratchCache* cache = new ScratchCache; // intentionally never destroyed (see above)
+    return *cache;
+}
+
+std::int64_t ceil_div(std::int64_t a, std::int64_t b) {
+    return (a + b - 1) / b;
+}
+
+// Elements a row-major rows x cols matrix with leading dimension ld spans.
+std::int64_t span(std::int64_t rows, std::int64_t cols, std::int64_t ld) {
+    return (rows - 1) * ld + cols;
+}
+
+// Elements `batch` items of `one` elements each, `stride` apart (0 = one shared item), span.
+std::int64_t batched_span(int batch, long stride, std::int64_t one) {
+    return stride == 0 ? one : (batch - 1) * static_cast<std::int64_t>(stride) + one;
+}
+
+int checked_int(std::int64_t v, const char* what) {
+    if (v > INT_MAX)
+        fail(std::string(what) + " of " + std::to_string(v) +
+             " elements exceeds the 32-bit index range of the kernels");
+    return static_cast<int>(v);
+}
+
+void require(const Tensor& t, std::int64_t elements, const char* arg) {
+    checked_int(elements, arg);
+    require_elements(t, static_cast<std::size_t>(elements), DType::f32, "gemm", arg);
+}
+
+int local_size(const Kernel& k, std::size_t want) {
+    return static_cast<int>(std::max<std::size_t>(1, std::min(want, k.max_work_group_size)));
+}
+
+} // namespace
+
+GemmParams gemm_default_params(const DeviceInfo& device) {
+    if (device.is_cpu()) {
+        // CPUs: register tiles along 512-bit (AVX-512) or 256-bit vectors; 32 vector registers
+        // hold a 12 x 32 tile of accumulators (24) plus the B row and a broadcast, 16 registers
+        // a 6 x 16 tile (12).
+        GemmParams avx2;
+        avx2.mr = 6;
+        avx2.vw = 8;
+        avx2.nv = 2;
+        GemmParams avx512;
+        avx512.mr = 12;
+        avx512.vw = 16;
+        avx512.nv = 2;
+        return lookup_defaults<GemmParams>(
+            device, {{"pocl", "avx512", "", avx512}, {"pocl", "", "", avx2}}, avx2);
+    }
+    // GPUs: 64 x 64 work-group tiles from 16-deep local-memory slices, 16 x 16 work-items with
+    // 4 x 4 accumulators each (a common, safe shape; not tuned on these devices yet).
+    GemmParams gpu;
+    gpu.tiled = 1;
+    GemmParams small = gpu;
+    small.mwg = small.nwg = 32;
+    small.mdimc = small.ndimc = 8;
+    return lookup_defaults<GemmParams>(
+        device, {{"nvidia", "", "", gpu}, {"amd", "", "", gpu}, {"intel", "", "", gpu}}, small);
+}
+
+void validate_gemm_params(const GemmParams& p) {
+    auto bad = [](const std::string& what) { fail("invalid GemmParams: " + what); };
+    if (p.tiled != 0 && p.tiled != 1)
+        bad("tiled must be 0 or 1");
+    if (p.tiled == 0) {
+        if (p.mr < 1 || p.mr > 32)
+            bad("mr must be in [1, 32]");
+        if (p.vw != 4 && p.vw != 8 && p.vw != 16)
+            bad("vw must be 4, 8 or 16");
+        if (p.nv < 1 || p.nv > 8)
+            bad("nv must be in [1, 8]");
+        if (p.ku < 1 || p.ku > 16)
+            bad("ku must be in [1, 16]");
+        if (p.wg_m < 1 || p.wg_n < 1 || p.wg_m * p.wg_n > 1024)
+            bad("wg_m and wg_n must be positive with wg_m * wg_n <= 1024");
+        if (p.pack_a != 0 && p.pack_a != 1)
+            bad("pack_a must be 0 or 1");
+    } else {
+        if (p.mdimc < 1 || p.ndimc < 1 || p.mdimc * p.ndimc > 1024)
+            bad("mdimc and ndimc must be positive with mdimc * ndimc <= 1024");
+        if (p.mwg < 1 || p.mwg % p.mdimc != 0)
+            bad("mwg must be a positive multiple of mdimc");
+        if (p.nwg < 1 || p.nwg % p.ndimc != 0)
+            bad("nwg must be a positive multiple of ndimc");
+        if (p.kwg < 1 || p.kwg > 256)
+            bad("kwg must be in [1, 256]");
+    }
+}
+
+std::vector<std::string> gemm_defines(const GemmParams& p) {
+    Defines d;
+    d.set("GEMM_TILED", p.tiled);
+    if (p.tiled == 0) {
+        d.set("GEMM_MR", p.mr).set("GEMM_VW", p.vw).set("GEMM_NV", p.nv).set("GEMM_KU", p.ku);
+    } else {
+        d.set("GEMM_MWG", p.mwg).set("GEMM_NWG", p.nwg).set("GEMM_KWG", p.kwg);
+        d.set("GEMM_MDIMC", p.mdimc).set("GEMM_NDIMC", p.ndimc);
+    }
+    return d.list();
+}
+
+void gemm(Context& ctx, const GemmDesc& d, const Tensor& A, const Tensor& B, const Tensor& C,
+          const Tensor* bias, const Tensor* pre_gelu) {
+    gemm(ctx, d, A, B, C, bias, pre_gelu, gemm_default_params(ctx.device()));
+}
+
+void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, const Tensor& C,
+          const Tensor* bias, const Tensor* pre_gelu, const GemmParams& p) {
+    validate_gemm_params(p);
+    const int M = desc.M, N = desc.N, K = desc.K, batch = desc.batch;
+    if (M < 1 || N < 1 || K < 1)
+        fail("M, N and K must be positive (got M=" + std::to_string(M) +
+             ", N=" + std::to_string(N) + ", K=" + std::to_string(K) + ")");
+    if (batch < 1)
+        fail("batch must be positive (got " + std::to_string(batch) + ")");
+    const int a_rows = desc.trans_a ? K : M, a_cols = desc.trans_a ? M : K;
+    const int b_rows = desc.trans_b ? N : K, b_cols = desc.trans_b ? K : N;
+    const int lda = desc.lda == 0 ? a_cols : desc.lda;
+    const int ldb = desc.ldb == 0 ? b_cols : desc.ldb;
+    const int ldc = desc.ldc == 0 ? N : desc.ldc;
+    if (lda < a_cols)
+        fail("lda=" + std::to_string(lda) + " is smaller than the " + std::to_string(a_cols) +
+             " columns A is stored with");
+    if (ldb < b_cols)
+        fail("ldb=" + std::to_string(ldb) + " is smaller than the " + std::to_string(b_cols) +
+             " columns B is stored with");
+    if (ldc < N)
+        fail("ldc=" + std::to_string(ldc) + " is smaller than N=" + std::to_string(N));
+    if (desc.stride_a < 0 || desc.stride_b < 0 || desc.stride_c < 0)
+        fail("batch strides must not be negative");
+    const std::int64_t c_one = span(M, N, ldc);
+    if (batch > 1 && desc.stride_c < c_one)
+        fail("stride_c=" + std::to_string(desc.stride_c) + " must be at least " +
+             std::to_string(c_one) + " so the " + std::to_string(batch) +
+             " items of C do not overlap");
+    const int stride_a = checked_int(desc.stride_a, "stride_a");
+    const int stride_b = checked_int(desc.stride_b, "stride_b");
+    const int stride_c = checked_int(desc.stride_c, "stride_c");
+
+    require(A, batched_span(batch, desc.stride_a, span(a_rows, a_cols, lda)), "A");
+    require(B, batched_span(batch, desc.stride_b, span(b_rows, b_cols, ldb)), "B");
+    require(C, batched_span(batch, desc.stride_c, c_one), "C");
+    if (C.mem() == A.mem() || C.mem() == B.mem())
+        fail("C must not share memory with A or B");
+
+    int flags = 0;
+    if (desc.epilogue != GemmEpilogue::none) {
+        if (bias == nullptr)
+            fail("the bias epilogues need a bias tensor");
+        require(*bias, N, "bias");
+        flags |= 1;
+    } else if (bias != nullptr) {
+        fail("a bias tensor was given but the epilogue is none");
+    }
+    if (desc.epilogue == GemmEpilogue::bias_gelu)
+        flags |= 2;
+    if (pre_gelu != nullptr) {
+        if (desc.epilogue != GemmEpilogue::bias_gelu)
+            fail("pre_gelu is only written by the bias_gelu epilogue");
+        require(*pre_gelu, batched_span(batch, desc.stride_c, c_one), "pre_gelu");
+        if (pre_gelu->mem() == C.mem() || pre_gelu->mem() == A.mem() || pre_gelu->mem() == B.mem())
+            fail("pre_gelu must not share memory with A, B or C");
+        flags |= 4;
+    }
+    const Tensor& bias_t = bias != nullptr ? *bias : C; // never read without the flag
+    const Tensor& pre_t = pre_gelu != nullptr ? *pre_gelu : C;
+
+    const std::vector<std::string> defines = gemm_defines(p);
+    const int panel_a = p.tiled ? p.mwg : p.mr;
+    const int panel_b = p.tiled ? p.nwg : p.vw * p.nv;
+    const int Kp = p.tiled ? static_cast<int>(round_up(K, p.kwg)) : K;
+    const int panels_a = static_cast<int>(ceil_div(M, panel_a));
+    const int panels_b = static_cast<int>(ceil_div(N, panel_b));
+
+    // B is always packed: panels of panel_b columns, K-major, zero beyond N (and K).
+    const int batch_b = desc.stride_b == 0 ? 1 : batch;
+    const int packed_b_one =
+        checked_int(static_cast<std::int64_t>(panels_b) * Kp * panel_b, "packed B");
+    const Tensor Bp =
+        scratch().get(ctx, 1,
+                      static_cast<std::size_t>(checked_int(
+                          static_cast<std::int64_t>(packed_b_one) * batch_b, "packed B batch")),
+                      "gemm_packed_b");
+    if (desc.trans_b) {
+        const Kernel& k = ctx.kernel("gemm", "gemm_pack_b_kc", defines);
+        ctx.launch(k, Range(Kp, panels_b, batch_b), Range(local_size(k, 64), 1, 1), B, Bp, N, K, Kp,
+                   ldb, stride_b);
+    } else {
+        const Kernel& k = ctx.kernel("gemm", "gemm_pack_b_pc", defines);
+        ctx.launch(k, Range(panels_b, Kp, batch_b), Range(1, local_size(k, 64), 1), B, Bp, N, K, Kp,
+                   ldb, stride_b);
+    }
+
+    // A is read in place by gemm_reg when row-major; otherwise packed like B.
+    const bool pack_a = p.tiled == 1 || desc.trans_a || p.pack_a == 1;
+    const int batch_a = desc.stride_a == 0 ? 1 : batch;
+    Tensor Ap = A;
+    int a_stride = stride_a;
+    if (pack_a) {
+        const int packed_a_one =
+            checked_int(static_cast<std::int64_t>(panels_a) * Kp * panel_a, "packed A");
+        Ap =
+            scratch().get(ctx, 0,
+                          static_cast<std::size_t>(checked_int(
+                              static_cast<std::int64_t>(packed_a_one) * batch_a, "packed A batch")),
+                          "gemm_packed_a");
+        a_stride = desc.stride_a == 0 ? 0 : packed_a_one;
+        if (desc.trans_a) {
+            const Kernel& k = ctx.kernel("gemm", "gemm_pack_a_pc", defines);
+            ctx.launch(k, Range(panels_a, Kp, batch_a), Range(1, local_size(k, 64), 1), A, Ap, M, K,
+                       Kp, lda, stride_a);
+        } else {
+            const Kernel& k = ctx.kernel("gemm", "gemm_pack_a_kc", defines);
+            ctx.launch(k, Range(Kp, panels_a, batch_a), Range(local_size(k, 64), 1, 1), A, Ap, M, K,
+                       Kp, lda, stride_a);
+        }
+    }
+    const int b_stride = desc.stride_b == 0 ? 0 : packed_b_one;
+
+    if (p.tiled) {
+        const Kernel& k = ctx.kernel("gemm", "gemm_tiled", defines);
+        ctx.launch(k,
+                   Range(static_cast<std::size_t>(panels_b) * p.ndimc,
+                         static_cast<std::size_t>(panels_a) * p.mdimc, batch),
+                   Range(p.ndimc, p.mdimc, 1), Ap, Bp, C, bias_t, pre_t, M, N, Kp, ldc, a_stride,
+                   b_stride, stride_c, desc.alpha, desc.beta, flags);
+    } else {
+        const Kernel& k =
+            ctx.kernel("gemm", pack_a ? "gemm_reg_packed" : "gemm_reg_direct", defines);
+        ctx.launch(k, Range(panels_b, ceil_div(M, p.mr), batch), Range(p.wg_n, p.wg_m, 1), Ap, Bp,
+                   C, bias_t, pre_t, M, N, K, lda, ldc, a_stride, b_stride, stride_c, desc.alpha,
+                   desc.beta, flags);
+    }
+}
+
+} // namespace gcray::ops
