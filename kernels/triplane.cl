@@ -27,8 +27,8 @@ typedef float vec_t;
 // One axis of a point: lower corner index i0, fraction f in [0, 1], and du/da (0 where the
 // coordinate was clamped, because the lookup is constant there). NaN maps to u = 0, so it can
 // never index outside the plane.
-inline void tri_axis(const float a, const float scale, const float offset, const int R,
-                     int* i0, float* f, float* du) {
+inline void tri_axis(const float a, const float scale, const float offset, const int R, int* i0,
+                     float* f, float* du) {
     const float hi = (float)(R - 1);
     const float u_raw = a * scale + offset;
     const float u = fmin(fmax(u_raw, 0.f), hi);
@@ -45,17 +45,17 @@ inline int tri_texel(const int k, const int row, const int col, const int R, con
 
 // The four corners of plane k around (ia, ib) with fractions (fa, fb): offsets of corner 00
 // (row ib, col ia); the others are +C (col + 1), +R*C (row + 1), +R*C+C. Weights in that order.
-#define TRI_WEIGHTS(fa, fb, w)                                                                   \
-    do {                                                                                         \
-        (w)[0] = (1.f - (fa)) * (1.f - (fb));                                                    \
-        (w)[1] = (fa) * (1.f - (fb));                                                            \
-        (w)[2] = (1.f - (fa)) * (fb);                                                            \
-        (w)[3] = (fa) * (fb);                                                                    \
+#define TRI_WEIGHTS(fa, fb, w)                                                                     \
+    do {                                                                                           \
+        (w)[0] = (1.f - (fa)) * (1.f - (fb));                                                      \
+        (w)[1] = (fa) * (1.f - (fb));                                                              \
+        (w)[2] = (1.f - (fa)) * (fb);                                                              \
+        (w)[3] = (fa) * (fb);                                                                      \
     } while (0)
 
 // Per point: the corner-00 offset and four weights of each plane.
-inline void tri_point(__global const float* restrict points, const int p, const int R,
-                      const int C, const float scale, const float offset, int* o, float* w) {
+inline void tri_point(__global const float* restrict points, const int p, const int R, const int C,
+                      const float scale, const float offset, int* o, float* w) {
     int ix, iy, iz;
     float fx, fy, fz, dx, dy, dz;
     tri_axis(points[3 * p + 0], scale, offset, R, &ix, &fx, &dx);
@@ -70,10 +70,10 @@ inline void tri_point(__global const float* restrict points, const int p, const 
 }
 
 // Bilinear value of plane k at channel c (weights w[4 * k ...]).
-#define TRI_LERP(planes, o, w, k, c, RC, C)                                                      \
-    ((((w)[4 * (k)] * LOADV(planes, (o)[k] + (c)) +                                              \
-       (w)[4 * (k) + 1] * LOADV(planes, (o)[k] + (C) + (c))) +                                   \
-      (w)[4 * (k) + 2] * LOADV(planes, (o)[k] + (RC) + (c))) +                                   \
+#define TRI_LERP(planes, o, w, k, c, RC, C)                                                        \
+    ((((w)[4 * (k)] * LOADV(planes, (o)[k] + (c)) +                                                \
+       (w)[4 * (k) + 1] * LOADV(planes, (o)[k] + (C) + (c))) +                                     \
+      (w)[4 * (k) + 2] * LOADV(planes, (o)[k] + (RC) + (c))) +                                     \
      (w)[4 * (k) + 3] * LOADV(planes, (o)[k] + (RC) + (C) + (c)))
 
 // Forward. Work-item gid handles point gid / groups, channel vectors [g * vpi, g * vpi + vpi) of
@@ -108,8 +108,9 @@ __kernel void triplane_forward(__global const float* restrict planes, // [3, R, 
         __global float* out = features + p * C;
         for (int v = g * vpi; v < v_end; ++v) {
             const int c = v * TRI_VEC;
-            const vec_t s = (TRI_LERP(planes, o, w, 0, c, RC, C) + TRI_LERP(planes, o, w, 1, c, RC, C)) +
-                            TRI_LERP(planes, o, w, 2, c, RC, C);
+            const vec_t s =
+                (TRI_LERP(planes, o, w, 0, c, RC, C) + TRI_LERP(planes, o, w, 1, c, RC, C)) +
+                TRI_LERP(planes, o, w, 2, c, RC, C);
             STOREV(s, out, c);
         }
     }
@@ -163,30 +164,45 @@ __kernel void triplane_backward_points(__global const float* restrict planes,   
 // Work-item gid = b * groups + g streams the points of block b in ascending order and adds their
 // contributions to channel vectors [g * vpi, g * vpi + vpi) of its own target: d_planes for block
 // 0, partial copy b - 1 otherwise. Every target element has exactly one writer, which visits its
-// points in a fixed order, so the sums are bit-identical run to run.
-__kernel void triplane_backward_stream(__global const float* restrict points,     // [P, 3]
+// points in a fixed order, so the sums are bit-identical run to run. With with_points (only when
+// groups == 1, so the item sees every channel) it also assigns d_points of its points, reusing
+// the weights and d_features it has loaded anyway.
+__kernel void triplane_backward_stream(__global const float* restrict planes,     // [3, R, R, C]
+                                       __global const float* restrict points,     // [P, 3]
                                        __global const float* restrict d_features, // [P, C|3C]
                                        __global float* d_planes,                  // [3, R, R, C]
                                        __global float* partial, // [blocks - 1, 3, R, R, C]
+                                       __global float* restrict d_points, // [P, 3] or unused
                                        const int P, const int R, const int C, const float scale,
                                        const float offset, const int concat, const int vpi,
                                        const int groups, const int points_per_block,
-                                       const int blocks) {
+                                       const int blocks, const int with_points) {
     const int gid = get_global_id(0);
     const int b = gid / groups;
     if (b >= blocks)
         return;
     const int g = gid - b * groups;
-    __global float* target = b == 0 ? d_planes : partial + (size_t)(b - 1) * (size_t)(3 * R * R * C);
+    __global float* target =
+        b == 0 ? d_planes : partial + (size_t)(b - 1) * (size_t)(3 * R * R * C);
     const int RC = R * C;
     const int W = concat ? 3 * C : C;
     const int v_begin = g * vpi, v_end = min(C / TRI_VEC, (g + 1) * vpi);
     const int p_end = min(P, (b + 1) * points_per_block);
     for (int p = b * points_per_block; p < p_end; ++p) {
-        int o[3];
+        int ix, iy, iz;
+        float fx, fy, fz, dx, dy, dz;
+        tri_axis(points[3 * p + 0], scale, offset, R, &ix, &fx, &dx);
+        tri_axis(points[3 * p + 1], scale, offset, R, &iy, &fy, &dy);
+        tri_axis(points[3 * p + 2], scale, offset, R, &iz, &fz, &dz);
+        const int o[3] = {tri_texel(0, iy, ix, R, C), tri_texel(1, iz, ix, R, C),
+                          tri_texel(2, iz, iy, R, C)};
+        const float fa[3] = {fx, fx, fy}, fb[3] = {fy, fz, fz};
         float w[12];
-        tri_point(points, p, R, C, scale, offset, o, w);
+        TRI_WEIGHTS(fx, fy, w);
+        TRI_WEIGHTS(fx, fz, w + 4);
+        TRI_WEIGHTS(fy, fz, w + 8);
         __global const float* df = d_features + p * W;
+        vec_t sa[3] = {0.f, 0.f, 0.f}, sb[3] = {0.f, 0.f, 0.f};
         for (int v = v_begin; v < v_end; ++v) {
             const int c = v * TRI_VEC;
             for (int k = 0; k < 3; ++k) {
@@ -196,7 +212,18 @@ __kernel void triplane_backward_stream(__global const float* restrict points,   
                 STOREV(LOADV(target, t + C) + w[4 * k + 1] * d, target, t + C);
                 STOREV(LOADV(target, t + RC) + w[4 * k + 2] * d, target, t + RC);
                 STOREV(LOADV(target, t + RC + C) + w[4 * k + 3] * d, target, t + RC + C);
+                if (with_points) {
+                    const vec_t t00 = LOADV(planes, t), t01 = LOADV(planes, t + C);
+                    const vec_t t10 = LOADV(planes, t + RC), t11 = LOADV(planes, t + RC + C);
+                    sa[k] += d * ((1.f - fb[k]) * (t01 - t00) + fb[k] * (t11 - t10));
+                    sb[k] += d * ((1.f - fa[k]) * (t10 - t00) + fa[k] * (t11 - t01));
+                }
             }
+        }
+        if (with_points) {
+            d_points[3 * p + 0] = (HSUM(sa[0]) + HSUM(sa[1])) * dx;
+            d_points[3 * p + 1] = (HSUM(sb[0]) + HSUM(sa[2])) * dy;
+            d_points[3 * p + 2] = (HSUM(sb[1]) + HSUM(sb[2])) * dz;
         }
     }
 }
@@ -310,9 +337,8 @@ __kernel void triplane_sort_scatter(__global const float* restrict points, // [P
                                     __global int* restrict counts,         // [blocks, K] cursors
                                     __global const int* restrict start,    // [K + 1]
                                     __global int* restrict sorted,         // [3 P]
-                                    const int P, const int R, const float scale,
-                                    const float offset, const int points_per_block,
-                                    const int blocks) {
+                                    const int P, const int R, const float scale, const float offset,
+                                    const int points_per_block, const int blocks) {
     const int b = get_global_id(0);
     if (b >= blocks)
         return;
@@ -333,8 +359,8 @@ __kernel void triplane_sort_gather(__global const float* restrict points,     //
                                    __global const int* restrict start,        // [K + 1]
                                    __global const int* restrict sorted,       // [3 P]
                                    __global float* restrict d_planes,         // [3, R, R, C]
-                                   const int R, const int C, const float scale,
-                                   const float offset, const int concat) {
+                                   const int R, const int C, const float scale, const float offset,
+                                   const int concat) {
     const int nv = C / TRI_VEC;
     const int gid = get_global_id(0);
     const int t = gid / nv;

@@ -13,20 +13,21 @@ namespace gcray::ops {
 namespace {
 
 struct TriplaneParams {
-    int fwd_vpi;          // channel vectors per forward work-item (large: one item per point)
-    int local;            // work-group size of the per-point and per-texel kernels
-    int sort;             // plane-gradient scheme: 0 = stream, 1 = sort
-    int blocks_per_cu;    // stream: point blocks per compute unit (each block one work-item)
-    int min_block_points; // stream and sort: fewest points worth a block of their own
-    int sort_max_blocks;  // sort: most histogram blocks (each one a serial work-item)
-    long sort_max_counts; // sort: most ints in the per-block histograms
+    int fwd_vpi;             // channel vectors per forward work-item (large: one item per point)
+    int local;               // work-group size of the per-point and per-texel kernels
+    int sort;                // plane-gradient scheme: 0 = stream, 1 = sort
+    int blocks_per_cu;       // stream: point blocks per compute unit (each block one work-item)
+    int min_block_points;    // stream and sort: fewest points worth a block of their own
+    long max_partial_floats; // stream: most floats in the partial plane copies
+    int sort_max_blocks;     // sort: most histogram blocks (each one a serial work-item)
+    long sort_max_counts;    // sort: most ints in the per-block histograms
 };
 
 // CPUs: one work-item walks a point's whole texel rows (the caches hold them), and the backward
 // streams points into one plane copy per core. GPUs: items per channel vector so loads coalesce,
 // and the sort scheme, whose parallelism is one item per texel and channel vector.
-constexpr TriplaneParams kCpu{1 << 20, 64, 0, 1, 2048, 64, 1L << 22};
-constexpr TriplaneParams kGpu{1, 256, 1, 1, 256, 2048, 1L << 24};
+constexpr TriplaneParams kCpu{1 << 20, 64, 0, 1, 2048, 1L << 25, 64, 1L << 22};
+constexpr TriplaneParams kGpu{1, 256, 1, 1, 256, 1L << 25, 2048, 1L << 24};
 
 TriplaneParams params_for(const DeviceInfo& dev) {
     const TriplaneParams base = dev.is_gpu() ? kGpu : kCpu;
@@ -93,31 +94,39 @@ int ceil_div(long a, long b) {
     return static_cast<int>((a + b - 1) / b);
 }
 
-void backward_stream(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
-                     const Tensor& points, int P, const Tensor& d_features, const Tensor& d_planes,
-                     TriplaneWorkspace& ws) {
+// Returns true when it also assigned d_points.
+bool backward_stream(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
+                     const Tensor& planes, const Tensor& points, int P, const Tensor& d_features,
+                     const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws) {
     const int R = d.resolution, C = d.channels;
     const int nv = C / vec_width(d);
     // One channel group: splitting channels would re-read every point per group.
     const int groups = 1;
     const int cus = static_cast<int>(std::max<cl_uint>(1, ctx.device().compute_units));
     const int want = std::max(1, cus * tp.blocks_per_cu);
-    const int blocks = std::clamp(ceil_div(P, tp.min_block_points), 1, want);
-    const int per_block = ceil_div(P, blocks);
     const std::size_t n = plane_elements(d);
+    // Many cores and big planes: cap the partial copies' memory (fewer blocks, less parallelism).
+    const int by_memory =
+        1 + static_cast<int>(std::min<std::size_t>(
+                INT_MAX - 1, static_cast<std::size_t>(tp.max_partial_floats) / n));
+    const int blocks = std::clamp(ceil_div(P, tp.min_block_points), 1, std::min(want, by_memory));
+    const int per_block = ceil_div(P, blocks);
     const int copies = blocks - 1;
     ensure(ctx, ws.partial, n * static_cast<std::size_t>(std::max(copies, 1)), DType::f32,
            "triplane.partial");
     if (copies > 0)
         ctx.launch(kernel(ctx, d, "triplane_zero_i32"), Range(n * copies), Range(256), ws.partial,
                    static_cast<int>(n * copies)); // 0 bits are 0.f
-    ctx.launch(kernel(ctx, d, "triplane_backward_stream"), Range(blocks * groups), Range(1), points,
-               d_features, d_planes, ws.partial, P, R, C, coord_scale(d), coord_offset(d),
-               d.reduce == TriplaneReduce::concat ? 1 : 0, nv, groups, per_block, blocks);
+    const bool with_points = d_points != nullptr && groups == 1;
+    ctx.launch(kernel(ctx, d, "triplane_backward_stream"), Range(blocks * groups), Range(1), planes,
+               points, d_features, d_planes, ws.partial, with_points ? *d_points : ws.partial, P, R,
+               C, coord_scale(d), coord_offset(d), d.reduce == TriplaneReduce::concat ? 1 : 0, nv,
+               groups, per_block, blocks, with_points ? 1 : 0);
     if (copies > 0)
         ctx.launch(kernel(ctx, d, "triplane_reduce_partials"), Range(n),
                    Range(static_cast<std::size_t>(tp.local)), d_planes, ws.partial,
                    static_cast<int>(n), copies);
+    return with_points;
 }
 
 void backward_sort(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
@@ -203,16 +212,22 @@ void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes
     if (d_planes.mem() == planes.mem() || d_planes.mem() == d_features.mem() ||
         d_planes.mem() == points.mem())
         throw InvalidArgument(where(kBwd, "d_planes must not alias planes, points or d_features"));
+    if (d_points && (d_points->mem() == d_planes.mem() || d_points->mem() == planes.mem() ||
+                     d_points->mem() == points.mem() || d_points->mem() == d_features.mem()))
+        throw InvalidArgument(
+            where(kBwd, "d_points must not alias planes, points, d_features or d_planes"));
     if (P == 0)
         return;
     const TriplaneParams tp = params_for(ctx.device());
     const bool sort = scheme == TriplaneScheme::sort ||
                       (scheme == TriplaneScheme::device_default && tp.sort != 0);
+    bool points_done = false;
     if (sort)
         backward_sort(ctx, d, tp, points, P, d_features, d_planes, ws);
     else
-        backward_stream(ctx, d, tp, points, P, d_features, d_planes, ws);
-    if (d_points)
+        points_done =
+            backward_stream(ctx, d, tp, planes, points, P, d_features, d_planes, d_points, ws);
+    if (d_points && !points_done)
         ctx.launch(kernel(ctx, d, "triplane_backward_points"), Range(static_cast<std::size_t>(P)),
                    Range(static_cast<std::size_t>(tp.local)), planes, points, d_features, *d_points,
                    P, d.resolution, d.channels, coord_scale(d), coord_offset(d),

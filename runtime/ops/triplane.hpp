@@ -12,16 +12,19 @@
 //  * reduce = sum: features [P, C] = sum of the three bilinear lookups;
 //    reduce = concat: features [P, 3C] = the three lookups in plane order.
 //
-// Backward into the planes, two deterministic schemes (the device's default is chosen by measured
-// speed; both give bit-identical results run to run, not bit-identical to each other):
-//  * stream (CPUs): the points are cut into a few blocks; one work-item per (block, channel group)
-//    streams its block's points in ascending order and adds their contributions to its own copy
-//    of the planes (block 0 straight into d_planes, the others into zeroed partial copies that are
-//    then added in block order). Scratch: (blocks - 1) plane copies; blocks ~ compute units.
-//  * sort (GPUs): each (point, plane) is bucketed by its bilinear cell with a stable counting sort
-//    (per-block integer histograms, a column scan, a scan of the totals, a stable scatter in point
-//    order); then one work-item per (texel, channel vector) sums the contributions of its four
-//    neighbouring cells in fixed order. Scratch: 3P ints + blocks x 3R^2 ints.
+// Backward into the planes, two deterministic schemes (both bit-identical run to run, not to each
+// other; the device default is the one measured or expected faster there):
+//  * stream (CPU default): the points are cut into at most one block per compute unit; one
+//    work-item per block streams its points in ascending order and adds their contributions to its
+//    own copy of the planes (block 0 straight into d_planes, the others into zeroed partial copies
+//    that are then added in block order). d_points is computed in the same pass. Scratch:
+//    (blocks - 1) plane copies, capped at 128 MiB. Measured 4-10x faster than sort on PoCL (2
+//    cores).
+//  * sort (GPU default, not yet measured on a GPU): each (point, plane) is bucketed by its bilinear
+//    cell with a stable counting sort (per-block integer histograms, a column scan, a scan of the
+//    totals, a stable scatter in point order); then one work-item per (texel, channel vector) sums
+//    the contributions of its four neighbouring cells in fixed order; d_points in a separate
+//    per-point kernel. Scratch: 3P ints + blocks x 3R^2 ints (at most 64 MiB of histograms).
 #pragma once
 
 #include "runtime/context.hpp"

@@ -341,11 +341,6 @@ TEST(Triplane, PointGradientMatchesFiniteDifferences) {
         const auto df = test::random_floats(static_cast<std::size_t>(P) * W, 13);
         Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts),
                tdf = test::upload(ctx, df);
-        test::Guarded dpts = test::guarded(ctx, 3 * static_cast<std::size_t>(P));
-        test::upload_guarded(ctx, dpts, {});
-        run_backward(ctx, d, tp, tx, P, tdf, std::vector<float>(plane_size(d), 0.f), &dpts,
-                     TriplaneScheme::device_default);
-        const auto got = test::download_guarded(ctx, dpts);
 
         const std::vector<double> pd = to_double(planes), dfd = to_double(df);
         std::vector<double> want(3 * static_cast<std::size_t>(P));
@@ -365,9 +360,17 @@ TEST(Triplane, PointGradientMatchesFiniteDifferences) {
             }
         }
         const double atol = 1e-5 * (d.resolution - 1) / (2.0 * d.bound) * W;
-        EXPECT_TRUE(test::all_close(got, want, atol, 1e-4));
-        for (int p = 4; p < P; p += 5) // outside the cube along axis p % 3: exactly zero
-            EXPECT_EQ(got[3 * p + p % 3], 0.f) << "point " << p;
+        // stream computes d_points fused with the plane scatter, sort in a kernel of its own
+        for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+            SCOPED_TRACE(s == TriplaneScheme::stream ? "stream" : "sort");
+            test::Guarded dpts = test::guarded(ctx, 3 * static_cast<std::size_t>(P));
+            test::upload_guarded(ctx, dpts, {});
+            run_backward(ctx, d, tp, tx, P, tdf, std::vector<float>(plane_size(d), 0.f), &dpts, s);
+            const auto got = test::download_guarded(ctx, dpts);
+            EXPECT_TRUE(test::all_close(got, want, atol, 1e-4));
+            for (int p = 4; p < P; p += 5) // outside the cube along axis p % 3: exactly zero
+                EXPECT_EQ(got[3 * p + p % 3], 0.f) << "point " << p;
+        }
     }
 }
 
@@ -527,6 +530,7 @@ TEST(Triplane, RejectsBadArguments) {
     EXPECT_THROW(bwd(d, pts, feats, small, &dpts), InvalidArgument);
     EXPECT_THROW(bwd(d, pts, feats, dpl, &small), InvalidArgument);
     EXPECT_THROW(bwd(d, pts, feats, planes, &dpts), InvalidArgument) << "d_planes aliases planes";
+    EXPECT_THROW(bwd(d, pts, feats, dpl, &pts), InvalidArgument) << "d_points aliases points";
     try {
         fwd(d, planes, pts, P, small);
         ADD_FAILURE() << "no throw";
