@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <string>
 #include <vector>
@@ -22,7 +23,8 @@ namespace {
 const char* const kUsage =
     "bench_triplane: triplane lookup forward/backward vs device copy bandwidth\n"
     "usage: bench_triplane [--quick] [--csv FILE] [--reps N] [--warmup N] [--device SEL]\n"
-    "  --sum-only    skip the concat forward\n";
+    "  --sum-only    skip the concat forward\n"
+    "  --only-c N    only C = N (16 or 32); --only-r N: only R = N (32 or 64)\n";
 
 std::vector<float> uniform(std::size_t n, std::uint32_t seed, float lo, float hi) {
     std::mt19937 rng(seed);
@@ -59,6 +61,13 @@ void report(const Row& r, Csv& csv) {
 int main(int argc, char** argv) {
     BenchOptions o = parse_options(argc, argv, kUsage);
     const bool sum_only = std::find(o.rest.begin(), o.rest.end(), "--sum-only") != o.rest.end();
+    int only_c = 0, only_r = 0;
+    for (std::size_t i = 0; i + 1 < o.rest.size(); ++i) {
+        if (o.rest[i] == "--only-c")
+            only_c = std::atoi(o.rest[i + 1].c_str());
+        if (o.rest[i] == "--only-r")
+            only_r = std::atoi(o.rest[i + 1].c_str());
+    }
     try {
         Context ctx(o.device);
         print_banner(ctx, "triplane lookup vs device copy");
@@ -73,11 +82,15 @@ int main(int argc, char** argv) {
         Tensor pts = ctx.tensor({maxP, 3});
         ctx.write(pts, pts_host);
         for (int C : {16, 32}) {
+            if (only_c && C != only_c)
+                continue;
             const auto df_host = uniform(static_cast<std::size_t>(maxP) * 3 * C, 2, -1.f, 1.f);
             Tensor feats = ctx.tensor({maxP, 3 * C}), df = ctx.tensor({maxP, 3 * C});
             ctx.write(df, df_host);
             Tensor d_pts = ctx.tensor({maxP, 3});
             for (int R : {32, 64}) {
+                if (only_r && R != only_r)
+                    continue;
                 ops::TriplaneDesc d;
                 d.channels = C;
                 d.resolution = R;
