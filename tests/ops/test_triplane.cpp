@@ -254,6 +254,35 @@ INSTANTIATE_TEST_SUITE_P(Shapes, TriplaneCase,
                                            Case{32, 7, 1, TriplaneReduce::sum}),
                          case_name);
 
+// The forward launched the way GPUs run it (several work-items per point, each a slice of the
+// channel vectors, the last slice short), straight through the kernel, on whatever device this is.
+TEST(Triplane, ForwardChannelSlicedLaunchMatchesHost) {
+    Context& ctx = test::context();
+    for (const Case& c :
+         {Case{32, 7, 1001, TriplaneReduce::concat}, Case{3, 9, 333, TriplaneReduce::sum}}) {
+        const TriplaneDesc d = desc(c);
+        const int P = c.P, vec = d.channels % 4 == 0 ? 4 : 1, nv = d.channels / vec;
+        const auto planes = test::random_floats(plane_size(d), 23);
+        const auto pts = mixed_points(P, d, 24);
+        Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts);
+        const auto ref = forward_ref(d, to_double(planes), to_double(pts), P);
+        const Kernel& k =
+            ctx.kernel("triplane", "triplane_forward", {"-DTRI_VEC=" + std::to_string(vec)});
+        for (int vpi : {1, 3}) {
+            const int groups = (nv + vpi - 1) / vpi;
+            test::Guarded out = test::guarded(ctx, static_cast<std::size_t>(P) * width(d));
+            test::upload_guarded(ctx, out, {});
+            const float scale = static_cast<float>(d.resolution - 1) / (2.f * d.bound);
+            const float offset = static_cast<float>(d.resolution - 1) / 2.f;
+            ctx.launch(k, Range(static_cast<std::size_t>(P * groups)), Range(64), tp, tx, out.view,
+                       P, d.resolution, d.channels, scale, offset, concat(d) ? 1 : 0, vpi, groups);
+            EXPECT_TRUE(
+                test::all_close(test::download_guarded(ctx, out), ref, forward_atol(d), 1e-5))
+                << "vectors per item " << vpi;
+        }
+    }
+}
+
 // d L / d planes for L = sum(features * df) by central differences of the host forward (L is
 // linear in the planes, so the differences are exact up to rounding: tolerance 1e-9 relative to
 // the step's scale) and of the device forward (h = 0.05; only the features touching the entry
