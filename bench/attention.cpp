@@ -1,0 +1,463 @@
+// bench_attention: the fused attention kernels (forward and backward) beside the composition
+// GEMM + softmax + GEMM made of our own kernels and the same composition on the host with
+// OpenBLAS sgemm and a host softmax, all measured in one run. Self-attention, batch 1, 4 heads,
+// head dim 32 and 64, sequence 64..2048. Forward FLOPs are counted as 4*B*H*T^2*D (the two
+// GEMMs), backward as 8*B*H*T^2*D (the four GEMMs of the composition; the fused backward also
+// recomputes the scores, which is not counted). Each result is checked against the OpenBLAS one
+// before it is timed.
+#include "runtime/ops/attention.hpp"
+#include "bench/support/bench_util.hpp"
+
+#if __has_include("runtime/ops/gemm.hpp") && __has_include("runtime/ops/softmax.hpp")
+#define GCRAY_BENCH_OUR_COMPOSITION 1
+#include "runtime/ops/gemm.hpp"
+#include "runtime/ops/softmax.hpp"
+#else
+#define GCRAY_BENCH_OUR_COMPOSITION 0
+#endif
+
+#include <cblas.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <optional>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace gcray;
+
+namespace {
+
+const char* kUsage = "usage: bench_attention [--heads N] [--seqs 64,128,...] [--dims 32,64]\n"
+                     "                       [--no-backward] [--fused-only] [common options]\n"
+                     "       --params rows,keys,key_rows,queries,work_group,use_local,d_unroll\n"
+                     "Fused attention vs GEMM+softmax+GEMM (ours and OpenBLAS), one run.\n";
+
+struct BenchShape {
+    int B = 1, H = 4, T = 0, D = 0;
+    int width() const { return H * D; }
+    std::size_t tokens() const { return static_cast<std::size_t>(B) * T; }
+    double fwd_flops() const { return 4.0 * B * H * double(T) * T * D; }
+};
+
+// Host rows split over the cores, like OpenBLAS's GEMM threads.
+template <class RowFn>
+void host_rows(int rows, const RowFn& fn) {
+    const int threads =
+        static_cast<int>(std::max(1u, std::min(8u, std::thread::hardware_concurrency())));
+    if (threads == 1 || rows < 64) {
+        for (int r = 0; r < rows; ++r)
+            fn(r);
+        return;
+    }
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t)
+        pool.emplace_back([&, t] {
+            for (int r = t * rows / threads; r < (t + 1) * rows / threads; ++r)
+                fn(r);
+        });
+    for (std::thread& th : pool)
+        th.join();
+}
+
+// The host softmax must be a fair peer: the build targets baseline x86-64 and libm's expf is
+// scalar, so the row loops below use lane-wise arithmetic only (a polynomial exp and per-lane
+// partial max/sum) and are compiled for AVX-512 / AVX2 as well, picked at run time.
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define HOST_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define HOST_SIMD_CLONES
+#endif
+constexpr int kLanes = 16;
+
+// e^x for x <= 0 (relative error ~2e-7): x = n ln2 + r, |r| <= ln2/2, degree-6 Taylor for e^r.
+inline float exp_nonpositive(float x) {
+    x = x < -87.f ? -87.f : x;
+    const float n = (x * 1.44269504f + 12582912.f) - 12582912.f; // round to nearest
+    const float r = (x - n * 0.693145751953125f) - n * 1.428606765330187e-6f;
+    float p = 1.f / 720.f;
+    p = p * r + 1.f / 120.f;
+    p = p * r + 1.f / 24.f;
+    p = p * r + 1.f / 6.f;
+    p = p * r + 0.5f;
+    p = p * r + 1.f;
+    p = p * r + 1.f;
+    const std::int32_t bits = (static_cast<std::int32_t>(n) + 127) * (1 << 23);
+    float two_n;
+    std::memcpy(&two_n, &bits, sizeof two_n);
+    return p * two_n;
+}
+
+HOST_SIMD_CLONES void softmax_row(float* row, int n) {
+    float part[kLanes];
+    for (float& m : part)
+        m = -INFINITY;
+    int j = 0;
+    for (; j + kLanes <= n; j += kLanes)
+        for (int l = 0; l < kLanes; ++l)
+            part[l] = row[j + l] > part[l] ? row[j + l] : part[l];
+    float mx = -INFINITY;
+    for (; j < n; ++j)
+        mx = std::max(mx, row[j]);
+    for (float m : part)
+        mx = std::max(mx, m);
+    for (float& m : part)
+        m = 0.f;
+    for (j = 0; j + kLanes <= n; j += kLanes)
+        for (int l = 0; l < kLanes; ++l) {
+            const float e = exp_nonpositive(row[j + l] - mx);
+            row[j + l] = e;
+            part[l] += e;
+        }
+    float sum = 0;
+    for (; j < n; ++j)
+        sum += row[j] = exp_nonpositive(row[j] - mx);
+    for (float x : part)
+        sum += x;
+    const float inv = 1.f / sum;
+    for (j = 0; j < n; ++j)
+        row[j] *= inv;
+}
+
+// g = scale * p * (g - sum(p * g)).
+HOST_SIMD_CLONES void softmax_backward_row(const float* p, float* g, int n, float scale) {
+    float part[kLanes] = {};
+    int j = 0;
+    for (; j + kLanes <= n; j += kLanes)
+        for (int l = 0; l < kLanes; ++l)
+            part[l] += p[j + l] * g[j + l];
+    float dot = 0;
+    for (; j < n; ++j)
+        dot += p[j] * g[j];
+    for (float x : part)
+        dot += x;
+    for (j = 0; j < n; ++j)
+        g[j] = scale * p[j] * (g[j] - dot);
+}
+
+// The OpenBLAS composition: S_h = scale Q_h K_h^T, P = softmax(S), O_h = P_h V_h (forward) and
+// dV = P^T dO, dP = dO V^T, dS = scale P (dP - rowsum(P dP)), dQ = dS K, dK = dS^T Q (backward).
+struct HostComposition {
+    BenchShape s;
+    float scale;
+    std::vector<float> P, dP; // [H, T, T]
+
+    void forward(const float* q, const float* k, const float* v, float* out) {
+        const int T = s.T, D = s.D, W = s.width();
+        P.resize(static_cast<std::size_t>(s.H) * T * T);
+        for (int h = 0; h < s.H; ++h)
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, T, D, scale, q + h * D, W,
+                        k + h * D, W, 0.f, &P[static_cast<std::size_t>(h) * T * T], T);
+        host_rows(s.H * T, [&](int r) { softmax_row(&P[static_cast<std::size_t>(r) * T], T); });
+        for (int h = 0; h < s.H; ++h)
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, T, D, T, 1.f,
+                        &P[static_cast<std::size_t>(h) * T * T], T, v + h * D, W, 0.f, out + h * D,
+                        W);
+    }
+
+    // Uses P from forward().
+    void backward(const float* q, const float* k, const float* v, const float* d_out, float* d_q,
+                  float* d_k, float* d_v) {
+        const int T = s.T, D = s.D, W = s.width();
+        dP.resize(P.size());
+        for (int h = 0; h < s.H; ++h) {
+            const float* Ph = &P[static_cast<std::size_t>(h) * T * T];
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, T, D, T, 1.f, Ph, T, d_out + h * D,
+                        W, 0.f, d_v + h * D, W);
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, T, T, D, 1.f, d_out + h * D, W,
+                        v + h * D, W, 0.f, &dP[static_cast<std::size_t>(h) * T * T], T);
+        }
+        host_rows(s.H * T, [&](int r) {
+            const std::size_t off = static_cast<std::size_t>(r) * T;
+            softmax_backward_row(&P[off], &dP[off], T, scale);
+        });
+        for (int h = 0; h < s.H; ++h) {
+            const float* dS = &dP[static_cast<std::size_t>(h) * T * T];
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, T, D, T, 1.f, dS, T, k + h * D,
+                        W, 0.f, d_q + h * D, W);
+            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, T, D, T, 1.f, dS, T, q + h * D, W,
+                        0.f, d_k + h * D, W);
+        }
+    }
+};
+
+#if GCRAY_BENCH_OUR_COMPOSITION
+// The same composition on the device with our GEMM and softmax: per-head matrices are strided
+// batches (stride D between heads inside a token row). Our GEMM rejects batch items of C that
+// interleave (ldc = H*D with stride D), so its outputs O, dQ, dK, dV are head-major [H, T, D]
+// here; a model would still need a transpose back to tokens, which is not counted.
+struct DeviceComposition {
+    BenchShape s;
+    float scale;
+    Tensor P, dP;                       // [H, T, T]
+    Tensor out_hm, dq_hm, dk_hm, dv_hm; // [H, T, D]
+
+    ops::GemmDesc head_gemm(int M, int N, int K, bool ta, bool tb, int lda, int ldb, int ldc,
+                            long sa, long sb, long sc, float alpha) const {
+        ops::GemmDesc g;
+        g.M = M;
+        g.N = N;
+        g.K = K;
+        g.trans_a = ta;
+        g.trans_b = tb;
+        g.lda = lda;
+        g.ldb = ldb;
+        g.ldc = ldc;
+        g.batch = s.H;
+        g.stride_a = sa;
+        g.stride_b = sb;
+        g.stride_c = sc;
+        g.alpha = alpha;
+        return g;
+    }
+
+    void forward(Context& ctx, const Tensor& q, const Tensor& k, const Tensor& v) {
+        const int T = s.T, D = s.D, W = s.width();
+        const long TT = static_cast<long>(T) * T, TD = static_cast<long>(T) * D;
+        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, scale), q, k, P);
+        ops::softmax_forward(ctx, P, P, s.H * T, T);
+        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), P, v, out_hm);
+    }
+
+    // Uses P from forward().
+    void backward(Context& ctx, const Tensor& q, const Tensor& k, const Tensor& v,
+                  const Tensor& d_out) {
+        const int T = s.T, D = s.D, W = s.width();
+        const long TT = static_cast<long>(T) * T, TD = static_cast<long>(T) * D;
+        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), P, d_out, dv_hm);
+        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, 1.f), d_out, v, dP);
+        ops::softmax_backward(ctx, dP, dP, P, s.H * T, T, scale);
+        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), dP, k, dq_hm);
+        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), dP, q, dk_hm);
+    }
+};
+
+// A head-major [H, T, D] result as token-major [T, H * D].
+std::vector<float> tokens_from_heads(const std::vector<float>& hm, const BenchShape& s) {
+    std::vector<float> t(hm.size());
+    for (int h = 0; h < s.H; ++h)
+        for (int i = 0; i < s.T; ++i)
+            for (int d = 0; d < s.D; ++d)
+                t[(static_cast<std::size_t>(i) * s.H + h) * s.D + d] =
+                    hm[(static_cast<std::size_t>(h) * s.T + i) * s.D + d];
+    return t;
+}
+#endif
+
+double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
+    double m = 0;
+    for (std::size_t i = 0; i < a.size(); ++i)
+        m = std::max(m, std::fabs(double(a[i]) - double(b[i])));
+    return m;
+}
+
+std::vector<int> parse_list(const std::string& s) {
+    std::vector<int> v;
+    std::size_t pos = 0;
+    while (pos < s.size()) {
+        const std::size_t comma = s.find(',', pos);
+        v.push_back(std::atoi(s.substr(pos, comma - pos).c_str()));
+        if (comma == std::string::npos)
+            break;
+        pos = comma + 1;
+    }
+    return v;
+}
+
+struct Row {
+    const char* pass;
+    const char* impl;
+    bench::Timing t;
+    double flops;
+    double fused_ms; // the fused kernel's time for the same pass, for the ratio
+    double error;    // max abs difference to the OpenBLAS result (-1: the reference itself)
+};
+
+void report(bench::Csv& csv, const BenchShape& s, const Row& r) {
+    const double gflops = r.flops / (r.t.median_ms * 1e6);
+    const double ratio = r.t.median_ms / r.fused_ms; // > 1: the fused kernel is faster
+    std::printf("%-4s T=%-5d D=%-3d %-16s %9.3f ms %8.2f GFLOP/s  fused speedup %6.2fx", r.pass,
+                s.T, s.D, r.impl, r.t.median_ms, gflops, ratio);
+    if (r.error >= 0)
+        std::printf("  max|diff| vs OpenBLAS %.2e", r.error);
+    std::printf("\n");
+    if (csv.enabled())
+        csv.row({r.pass, std::to_string(s.B), std::to_string(s.H), std::to_string(s.T),
+                 std::to_string(s.D), r.impl, bench::fmt(r.t.median_ms, 4), bench::fmt(gflops, 2),
+                 bench::fmt(ratio, 3), r.error >= 0 ? bench::fmt(r.error, 8) : ""});
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    bench::BenchOptions o = bench::parse_options(argc, argv, kUsage);
+    std::vector<int> seqs = {64, 128, 256, 512, 1024, 2048}, dims = {32, 64};
+    if (o.quick)
+        seqs = {128, 512};
+    int heads = 4;
+    bool backward = true, peers = true;
+    std::optional<ops::AttentionParams> custom;
+    for (std::size_t i = 0; i < o.rest.size(); ++i) {
+        const std::string& a = o.rest[i];
+        const bool has_value = i + 1 < o.rest.size();
+        if (a == "--heads" && has_value)
+            heads = std::max(1, std::atoi(o.rest[++i].c_str()));
+        else if (a == "--seqs" && has_value)
+            seqs = parse_list(o.rest[++i]);
+        else if (a == "--dims" && has_value)
+            dims = parse_list(o.rest[++i]);
+        else if (a == "--params" && has_value) {
+            const std::vector<int> v = parse_list(o.rest[++i]);
+            if (v.size() != 7) {
+                std::fprintf(stderr, "--params needs 7 values\n%s", kUsage);
+                return 1;
+            }
+            custom = ops::AttentionParams{v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+        } else if (a == "--no-backward") {
+            backward = false;
+        } else if (a == "--fused-only") {
+            peers = false;
+        } else {
+            std::fprintf(stderr, "unknown option %s\n%s", a.c_str(), kUsage);
+            return 1;
+        }
+    }
+
+    try {
+        Context ctx(o.device);
+        bench::print_banner(ctx, "attention: fused vs GEMM+softmax+GEMM (ours, OpenBLAS)");
+#if !GCRAY_BENCH_OUR_COMPOSITION
+        std::printf("# our composition: not built (runtime/ops/gemm.hpp or softmax.hpp missing)\n");
+#endif
+        const ops::AttentionParams params =
+            custom ? *custom : ops::attention_default_params(ctx.device());
+        std::printf("# fused params: rows %d keys %d key_rows %d queries %d work_group %d "
+                    "local %d d_unroll %d; reps %d (median), warmup %d\n",
+                    params.rows, params.keys, params.key_rows, params.queries, params.work_group,
+                    params.use_local, params.d_unroll, o.reps, o.warmup);
+        bench::Csv csv(o.csv, "pass,batch,heads,seq,head_dim,impl,median_ms,gflops,"
+                              "fused_speedup,max_abs_diff_vs_openblas");
+
+        for (int D : dims)
+            for (int T : seqs) {
+                BenchShape s{1, heads, T, D};
+                const std::size_t n = s.tokens() * static_cast<std::size_t>(s.width());
+                const float scale = static_cast<float>(1.0 / std::sqrt(double(D)));
+                std::mt19937 rng(1234u + static_cast<unsigned>(T * 131 + D));
+                std::uniform_real_distribution<float> u(-1.f, 1.f);
+                std::vector<float> hq(n), hk(n), hv(n), hdo(n);
+                for (auto* vec : {&hq, &hk, &hv, &hdo})
+                    for (float& x : *vec)
+                        x = u(rng);
+                const std::int64_t tok = static_cast<std::int64_t>(s.tokens()), W = s.width();
+                Tensor q = ctx.tensor({tok, W}), k = ctx.tensor({tok, W}), v = ctx.tensor({tok, W}),
+                       d_out = ctx.tensor({tok, W});
+                Tensor out = ctx.tensor({tok, W});
+                Tensor lse = ctx.tensor({std::int64_t{s.H}, std::int64_t{T}});
+                Tensor dq = ctx.tensor({tok, W}), dk = ctx.tensor({tok, W}),
+                       dv = ctx.tensor({tok, W});
+                ctx.write(q, hq);
+                ctx.write(k, hk);
+                ctx.write(v, hv);
+                ctx.write(d_out, hdo);
+                ops::AttentionDesc desc;
+                desc.batch = 1;
+                desc.heads = heads;
+                desc.q_len = desc.kv_len = T;
+                desc.head_dim = D;
+
+                // OpenBLAS reference results first: every device result is checked against it.
+                HostComposition host{s, scale, {}, {}};
+                std::vector<float> ref_out(n), ref_dq(n), ref_dk(n), ref_dv(n);
+                host.forward(hq.data(), hk.data(), hv.data(), ref_out.data());
+                host.backward(hq.data(), hk.data(), hv.data(), hdo.data(), ref_dq.data(),
+                              ref_dk.data(), ref_dv.data());
+
+                auto fused_forward = [&] {
+                    ops::attention_forward(ctx, desc, q, k, v, nullptr, out, lse, &params);
+                };
+                fused_forward();
+                const double fused_err = max_abs_diff(ctx.read<float>(out), ref_out);
+                const bench::Timing fused =
+                    bench::time_device(ctx, fused_forward, o.warmup, o.reps);
+                report(csv, s, {"fwd", "fused", fused, s.fwd_flops(), fused.median_ms, fused_err});
+#if GCRAY_BENCH_OUR_COMPOSITION
+                const std::int64_t H64 = s.H, T64 = T, D64 = D;
+                DeviceComposition comp{s,
+                                       scale,
+                                       ctx.tensor({H64, T64, T64}),
+                                       ctx.tensor({H64, T64, T64}),
+                                       ctx.tensor({H64, T64, D64}),
+                                       ctx.tensor({H64, T64, D64}),
+                                       ctx.tensor({H64, T64, D64}),
+                                       ctx.tensor({H64, T64, D64})};
+                auto comp_read = [&](const Tensor& t) {
+                    return tokens_from_heads(ctx.read<float>(t), s);
+                };
+                if (peers) {
+                    comp.forward(ctx, q, k, v);
+                    const double comp_err = max_abs_diff(comp_read(comp.out_hm), ref_out);
+                    const bench::Timing ours = bench::time_device(
+                        ctx, [&] { comp.forward(ctx, q, k, v); }, o.warmup, o.reps);
+                    report(
+                        csv, s,
+                        {"fwd", "ours_composed", ours, s.fwd_flops(), fused.median_ms, comp_err});
+                }
+#endif
+                if (peers) {
+                    const bench::Timing blas = bench::time_host(
+                        [&] { host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); },
+                        o.warmup, o.reps);
+                    report(csv, s,
+                           {"fwd", "openblas_composed", blas, s.fwd_flops(), fused.median_ms, -1});
+                }
+                if (!backward)
+                    continue;
+
+                ops::AttentionWorkspace ws;
+                auto fused_backward = [&] {
+                    ops::attention_backward(ctx, desc, q, k, v, nullptr, out, lse, d_out, dq, dk,
+                                            dv, ws, &params);
+                };
+                fused_forward();
+                fused_backward();
+                const double fused_berr = std::max({max_abs_diff(ctx.read<float>(dq), ref_dq),
+                                                    max_abs_diff(ctx.read<float>(dk), ref_dk),
+                                                    max_abs_diff(ctx.read<float>(dv), ref_dv)});
+                const bench::Timing fused_b =
+                    bench::time_device(ctx, fused_backward, o.warmup, o.reps);
+                const double bflops = 2.0 * s.fwd_flops();
+                report(csv, s, {"bwd", "fused", fused_b, bflops, fused_b.median_ms, fused_berr});
+                if (!peers)
+                    continue;
+#if GCRAY_BENCH_OUR_COMPOSITION
+                comp.forward(ctx, q, k, v);
+                comp.backward(ctx, q, k, v, d_out);
+                const double comp_berr = std::max({max_abs_diff(comp_read(comp.dq_hm), ref_dq),
+                                                   max_abs_diff(comp_read(comp.dk_hm), ref_dk),
+                                                   max_abs_diff(comp_read(comp.dv_hm), ref_dv)});
+                const bench::Timing ours_b = bench::time_device(
+                    ctx, [&] { comp.backward(ctx, q, k, v, d_out); }, o.warmup, o.reps);
+                report(csv, s,
+                       {"bwd", "ours_composed", ours_b, bflops, fused_b.median_ms, comp_berr});
+#endif
+                host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); // P for backward
+                const bench::Timing blas_b = bench::time_host(
+                    [&] {
+                        host.backward(hq.data(), hk.data(), hv.data(), hdo.data(), ref_dq.data(),
+                                      ref_dk.data(), ref_dv.data());
+                    },
+                    o.warmup, o.reps);
+                report(csv, s, {"bwd", "openblas_composed", blas_b, bflops, fused_b.median_ms, -1});
+            }
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "bench_attention: %s\n", e.what());
+        return 2;
+    }
+    return 0;
+}

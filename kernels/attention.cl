@@ -1,0 +1,475 @@
+// Fused multi-head attention with online softmax (flash-attention style), forward and backward.
+// No Tq x Tk matrix is ever stored: the forward makes one pass over key blocks keeping a running
+// max and sum per query row; the backward recomputes the probabilities from the saved
+// log-sum-exp. The backward is deterministic without atomics: a pre-pass computes
+// delta_i = rowsum(dO_i * O_i), one kernel owns query rows (dQ, loops over keys) and one owns key
+// rows (dK and dV, loops over queries), so every gradient element has exactly one writer.
+//
+// Layout (token-major, so Q/K/V can be read straight out of a fused QKV projection): element d
+// of head h of token t of batch item b of tensor X lives at
+//   X[x_off + b * x_bs + t * x_ts + h * ATT_HEAD_DIM + d]
+// with x_off, x_bs (batch stride) and x_ts (token stride) given per tensor. Gradients use the
+// layout of the tensor they belong to (dQ like Q, dO like O, ...). lse and delta are [B, H, Tq].
+//
+// Vectorisation: a work-item owns ATT_ROWS query rows (forward, dQ) or ATT_KROWS key rows (dK/dV)
+// held as the lanes of float vectors; the other side (keys, resp. queries) is walked in blocks
+// and broadcast, so every row-wise softmax step is a vertical vector operation and the dot
+// products are register-blocked FMAs. On CPUs (PoCL) this beats local-memory tiling; GPUs use
+// one row per work-item (vector width 1) and stage each block in local memory (ATT_LOCAL).
+// Scores are kept in base 2 (scaled by scale * log2(e)) so that exp2 can be used.
+
+#ifndef ATT_HEAD_DIM
+#define ATT_HEAD_DIM 32 // D: elements per head; compile-time so the per-row loops unroll
+#endif
+#ifndef ATT_ROWS
+#define ATT_ROWS 16 // query rows per work-item in forward and dQ (vector width: 1, 2, 4, 8, 16)
+#endif
+#ifndef ATT_KEYS
+#define ATT_KEYS 8 // keys per inner block in forward and dQ
+#endif
+#ifndef ATT_KROWS
+#define ATT_KROWS 16 // key rows per work-item in dK/dV (vector width: 1, 2, 4, 8, 16)
+#endif
+#ifndef ATT_QUERIES
+#define ATT_QUERIES 8 // queries per inner block in dK/dV
+#endif
+#ifndef ATT_WG
+#define ATT_WG 4 // work-items per work-group along dimension 0 (all kernels)
+#endif
+#ifndef ATT_D_UNROLL
+#define ATT_D_UNROLL 2 // unroll factor of the loops over the head dim (full unrolling bloats code)
+#endif
+#ifndef ATT_LOCAL
+#define ATT_LOCAL 0 // 1: the work-group stages each key (resp. query) block in local memory
+#endif
+
+#define D ATT_HEAD_DIM
+#define ATT_CAT_(a, b) a##b
+#define ATT_CAT(a, b) ATT_CAT_(a, b)
+#define ATT_LOG2E 1.4426950408889634f
+#define ATT_LN2 0.6931471805599453f
+// Full unrolling keeps the per-block score and accumulator vectors in registers (compilers do
+// not always do it on their own for these nested loops); unknown pragmas are ignored.
+#define ATT_UNROLL _Pragma("unroll")
+#define ATT_PRAGMA_(x) _Pragma(#x)
+#define ATT_PRAGMA(x) ATT_PRAGMA_(x)
+#define ATT_UNROLL_D ATT_PRAGMA(unroll ATT_D_UNROLL)
+
+// qvec: ATT_ROWS query rows; kvec: ATT_KROWS key rows. Loads/stores go through private arrays.
+#if ATT_ROWS == 1
+typedef float qvec;
+#define QLOAD(p) (*(p))
+#define QSTORE(x, p) (*(p) = (x))
+#else
+typedef ATT_CAT(float, ATT_ROWS) qvec;
+#define QLOAD(p) ATT_CAT(vload, ATT_ROWS)(0, p)
+#define QSTORE(x, p) ATT_CAT(vstore, ATT_ROWS)(x, 0, p)
+#endif
+#if ATT_KROWS == 1
+typedef float kvec;
+typedef int kivec;
+#define KLOAD(p) (*(p))
+#define KSTORE(x, p) (*(p) = (x))
+#else
+typedef ATT_CAT(float, ATT_KROWS) kvec;
+typedef ATT_CAT(int, ATT_KROWS) kivec;
+#define KLOAD(p) ATT_CAT(vload, ATT_KROWS)(0, p)
+#define KSTORE(x, p) ATT_CAT(vstore, ATT_KROWS)(x, 0, p)
+#endif
+
+// Whether key j of batch item b takes part (in range and not masked out).
+inline int att_key_kept(__global const int* key_mask, int has_mask, int b, int j, int kv_len) {
+    if (j >= kv_len)
+        return 0;
+    return !has_mask || key_mask[b * kv_len + j] != 0;
+}
+
+// Gathers `count` rows of one head starting at row r0 (rows past `len` repeat the last row, so
+// every load stays in bounds) into D vectors whose lanes are the rows.
+#define ATT_GATHER(VEC, LOAD, LANES, dst, src, r0, len, ts)                                        \
+    for (int d_ = 0; d_ < D; ++d_) {                                                               \
+        float lane_[LANES];                                                                        \
+        for (int r_ = 0; r_ < LANES; ++r_)                                                         \
+            lane_[r_] = (src)[min((r0) + r_, (len)-1) * (ts) + d_];                                \
+        dst[d_] = LOAD(lane_);                                                                     \
+    }
+
+// Stores D vectors (lanes = rows) to the rows r0.. that exist.
+#define ATT_SCATTER(STORE, LANES, src, dst, r0, len, ts, factor)                                   \
+    {                                                                                              \
+        float rows_[D][LANES];                                                                     \
+        for (int d_ = 0; d_ < D; ++d_)                                                             \
+            STORE(src[d_] * (factor), rows_[d_]);                                                  \
+        for (int r_ = 0; r_ < LANES; ++r_)                                                         \
+            if ((r0) + r_ < (len))                                                                 \
+                for (int d_ = 0; d_ < D; ++d_)                                                     \
+                    (dst)[((r0) + r_) * (ts) + d_] = rows_[d_][r_];                                \
+    }
+
+// Forward: out = softmax(scale * Q K^T, masked) V per head; lse = log-sum-exp of the scaled
+// scores per query row (natural log), -INFINITY for a row whose keys are all masked (its output
+// is 0). Global size: (ceil(q_len / ATT_ROWS) rounded up to ATT_WG, batch * heads).
+__kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] (layout above)
+                                __global const float* restrict k, // [B, Tk, *]
+                                __global const float* restrict v, // [B, Tk, *]
+                                __global const int* restrict key_mask, // [B, Tk] if has_mask
+                                __global float* restrict out,          // [B, Tq, *]
+                                __global float* restrict lse,          // [B, H, Tq]
+                                const int heads, const int q_len, const int kv_len,
+                                const int q_off, const int q_ts, const int q_bs, const int k_off,
+                                const int k_ts, const int k_bs, const int v_off, const int v_ts,
+                                const int v_bs, const int o_off, const int o_ts, const int o_bs,
+                                const int has_mask, const float scale) {
+    const int bh = get_global_id(1);
+    const int b = bh / heads, h = bh - b * heads;
+    const int i0 = get_global_id(0) * ATT_ROWS;
+    const float scale2 = scale * ATT_LOG2E;
+    __global const float* qp = q + q_off + b * q_bs + h * D;
+    __global const float* kp = k + k_off + b * k_bs + h * D;
+    __global const float* vp = v + v_off + b * v_bs + h * D;
+#if ATT_LOCAL
+    __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
+#endif
+
+    qvec q_rows[D], acc[D];
+    ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows, qp, i0, q_len, q_ts);
+    for (int d = 0; d < D; ++d)
+        acc[d] = (qvec)(0.f);
+    qvec m = (qvec)(-INFINITY), l = (qvec)(0.f);
+
+    for (int j0 = 0; j0 < kv_len; j0 += ATT_KEYS) {
+        int kept[ATT_KEYS];
+#if ATT_LOCAL
+        barrier(CLK_LOCAL_MEM_FENCE);
+        for (int e = get_local_id(0); e < ATT_KEYS * D; e += ATT_WG) {
+            const int jj = e / D, d = e - jj * D, j = min(j0 + jj, kv_len - 1);
+            k_tile[jj][d] = kp[j * k_ts + d];
+            v_tile[jj][d] = vp[j * v_ts + d];
+        }
+        barrier(CLK_LOCAL_MEM_FENCE);
+#define KEY(jj, d) k_tile[jj][d]
+#define VAL(jj, d) v_tile[jj][d]
+#else
+        // Row pointers, so the loops over d index with 64-bit offsets and no per-element
+        // 32-bit index arithmetic.
+        __global const float* krow[ATT_KEYS];
+        __global const float* vrow[ATT_KEYS];
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj) {
+            const int j = min(j0 + jj, kv_len - 1);
+            krow[jj] = kp + j * k_ts;
+            vrow[jj] = vp + j * v_ts;
+        }
+#define KEY(jj, d) krow[jj][d]
+#define VAL(jj, d) vrow[jj][d]
+#endif
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj)
+            kept[jj] = att_key_kept(key_mask, has_mask, b, j0 + jj, kv_len);
+
+        qvec s[ATT_KEYS];
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj)
+            s[jj] = (qvec)(0.f);
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            const qvec qd = q_rows[d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj)
+                s[jj] = fma(qd, (qvec)(KEY(jj, d)), s[jj]);
+        }
+        qvec m_new = m;
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj) {
+            s[jj] = kept[jj] ? s[jj] * scale2 : (qvec)(-INFINITY);
+            m_new = fmax(m_new, s[jj]);
+        }
+        // While a row has seen no kept key its max is -inf; shifting by 0 then keeps exp2 at 0
+        // instead of NaN.
+        const qvec shift = select(m_new, (qvec)(0.f), m_new == (qvec)(-INFINITY));
+        const qvec alpha = exp2(m - shift);
+        l *= alpha;
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj) {
+            s[jj] = exp2(s[jj] - shift);
+            l += s[jj];
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            qvec a = acc[d] * alpha;
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj)
+                a = fma(s[jj], (qvec)(VAL(jj, d)), a);
+            acc[d] = a;
+        }
+        m = m_new;
+#undef KEY
+#undef VAL
+    }
+
+    if (i0 < q_len) {
+        const qvec inv = select((qvec)(1.f) / l, (qvec)(0.f), l == (qvec)(0.f));
+        ATT_SCATTER(QSTORE, ATT_ROWS, acc, out + o_off + b * o_bs + h * D, i0, q_len, o_ts, inv);
+        float lse_rows[ATT_ROWS];
+        QSTORE(select((m + log2(l)) * ATT_LN2, (qvec)(-INFINITY), l == (qvec)(0.f)), lse_rows);
+        ATT_UNROLL
+        for (int r = 0; r < ATT_ROWS; ++r)
+            if (i0 + r < q_len)
+                lse[bh * q_len + i0 + r] = lse_rows[r];
+    }
+}
+
+// Backward pre-pass: delta[b, h, i] = sum_d dO[b, i, h, d] * O[b, i, h, d].
+// Global size: (q_len rounded up to the local size, batch * heads).
+__kernel void attention_backward_delta(__global const float* restrict out,   // [B, Tq, *]
+                                       __global const float* restrict d_out, // [B, Tq, *]
+                                       __global float* restrict delta,       // [B, H, Tq]
+                                       const int heads, const int q_len, const int o_off,
+                                       const int o_ts, const int o_bs) {
+    const int i = get_global_id(0), bh = get_global_id(1);
+    if (i >= q_len)
+        return;
+    const int b = bh / heads, h = bh - b * heads;
+    const int base = o_off + b * o_bs + i * o_ts + h * D;
+    float sum = 0.f;
+    for (int d = 0; d < D; ++d)
+        sum = fma(out[base + d], d_out[base + d], sum);
+    delta[bh * q_len + i] = sum;
+}
+
+// Backward for queries: dQ_i = scale * sum_j P_ij (dP_ij - delta_i) K_j with dP_ij = dO_i . V_j
+// and P recomputed from lse. Assigns d_q (layout of q). Global size as the forward.
+__kernel void attention_backward_dq(__global const float* restrict q,      // [B, Tq, *]
+                                    __global const float* restrict k,      // [B, Tk, *]
+                                    __global const float* restrict v,      // [B, Tk, *]
+                                    __global const int* restrict key_mask, // [B, Tk] if has_mask
+                                    __global const float* restrict d_out,  // [B, Tq, *] (o layout)
+                                    __global const float* restrict lse,    // [B, H, Tq]
+                                    __global const float* restrict delta,  // [B, H, Tq]
+                                    __global float* restrict d_q,          // [B, Tq, *] (q layout)
+                                    const int heads, const int q_len, const int kv_len,
+                                    const int q_off, const int q_ts, const int q_bs,
+                                    const int k_off, const int k_ts, const int k_bs,
+                                    const int v_off, const int v_ts, const int v_bs,
+                                    const int o_off, const int o_ts, const int o_bs,
+                                    const int has_mask, const float scale) {
+    const int bh = get_global_id(1);
+    const int b = bh / heads, h = bh - b * heads;
+    const int i0 = get_global_id(0) * ATT_ROWS;
+    const float scale2 = scale * ATT_LOG2E;
+    __global const float* qp = q + q_off + b * q_bs + h * D;
+    __global const float* kp = k + k_off + b * k_bs + h * D;
+    __global const float* vp = v + v_off + b * v_bs + h * D;
+    __global const float* dop = d_out + o_off + b * o_bs + h * D;
+#if ATT_LOCAL
+    __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
+#endif
+
+    qvec q_rows[D], do_rows[D], dq[D];
+    ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows, qp, i0, q_len, q_ts);
+    ATT_GATHER(qvec, QLOAD, ATT_ROWS, do_rows, dop, i0, q_len, o_ts);
+    qvec lse2, dlt;
+    {
+        float a[ATT_ROWS], c[ATT_ROWS];
+        ATT_UNROLL
+        for (int r = 0; r < ATT_ROWS; ++r) {
+            const int i = bh * q_len + min(i0 + r, q_len - 1);
+            a[r] = lse[i] * ATT_LOG2E;
+            c[r] = delta[i];
+        }
+        lse2 = QLOAD(a);
+        dlt = QLOAD(c);
+    }
+    for (int d = 0; d < D; ++d)
+        dq[d] = (qvec)(0.f);
+
+    for (int j0 = 0; j0 < kv_len; j0 += ATT_KEYS) {
+        int kept[ATT_KEYS];
+#if ATT_LOCAL
+        barrier(CLK_LOCAL_MEM_FENCE);
+        for (int e = get_local_id(0); e < ATT_KEYS * D; e += ATT_WG) {
+            const int jj = e / D, d = e - jj * D, j = min(j0 + jj, kv_len - 1);
+            k_tile[jj][d] = kp[j * k_ts + d];
+            v_tile[jj][d] = vp[j * v_ts + d];
+        }
+        barrier(CLK_LOCAL_MEM_FENCE);
+#define KEY(jj, d) k_tile[jj][d]
+#define VAL(jj, d) v_tile[jj][d]
+#else
+        // Row pointers, so the loops over d index with 64-bit offsets and no per-element
+        // 32-bit index arithmetic.
+        __global const float* krow[ATT_KEYS];
+        __global const float* vrow[ATT_KEYS];
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj) {
+            const int j = min(j0 + jj, kv_len - 1);
+            krow[jj] = kp + j * k_ts;
+            vrow[jj] = vp + j * v_ts;
+        }
+#define KEY(jj, d) krow[jj][d]
+#define VAL(jj, d) vrow[jj][d]
+#endif
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj)
+            kept[jj] = att_key_kept(key_mask, has_mask, b, j0 + jj, kv_len);
+
+        // Scores and dP in the same summation order as the forward, so P matches it.
+        qvec p[ATT_KEYS], dp[ATT_KEYS];
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj)
+            p[jj] = dp[jj] = (qvec)(0.f);
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            const qvec qd = q_rows[d], dod = do_rows[d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                p[jj] = fma(qd, (qvec)(KEY(jj, d)), p[jj]);
+                dp[jj] = fma(dod, (qvec)(VAL(jj, d)), dp[jj]);
+            }
+        }
+        // Masked keys (and every key of a row with lse = -inf) get P = 0 by selection, never by
+        // multiplying an infinity.
+        ATT_UNROLL
+        for (int jj = 0; jj < ATT_KEYS; ++jj) {
+            p[jj] = kept[jj] ? exp2(p[jj] * scale2 - lse2) : (qvec)(0.f);
+            p[jj] = p[jj] * (dp[jj] - dlt); // now dS (without the scale)
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            qvec a = dq[d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj)
+                a = fma(p[jj], (qvec)(KEY(jj, d)), a);
+            dq[d] = a;
+        }
+#undef KEY
+#undef VAL
+    }
+
+    if (i0 < q_len)
+        ATT_SCATTER(QSTORE, ATT_ROWS, dq, d_q + q_off + b * q_bs + h * D, i0, q_len, q_ts, scale);
+}
+
+// Backward for keys and values: dV_j = sum_i P_ij dO_i, dK_j = scale * sum_i dS_ij Q_i with
+// dS_ij = P_ij (dO_i . V_j - delta_i). Assigns d_k (layout of k) and d_v (layout of v); masked
+// keys get zero gradients. Global size: (ceil(kv_len / ATT_KROWS) rounded up to ATT_WG, B * H).
+__kernel void attention_backward_dkv(__global const float* restrict q,      // [B, Tq, *]
+                                     __global const float* restrict k,      // [B, Tk, *]
+                                     __global const float* restrict v,      // [B, Tk, *]
+                                     __global const int* restrict key_mask, // [B, Tk] if has_mask
+                                     __global const float* restrict d_out,  // [B, Tq, *] (o)
+                                     __global const float* restrict lse,    // [B, H, Tq]
+                                     __global const float* restrict delta,  // [B, H, Tq]
+                                     __global float* restrict d_k,          // [B, Tk, *] (k)
+                                     __global float* restrict d_v,          // [B, Tk, *] (v)
+                                     const int heads, const int q_len, const int kv_len,
+                                     const int q_off, const int q_ts, const int q_bs,
+                                     const int k_off, const int k_ts, const int k_bs,
+                                     const int v_off, const int v_ts, const int v_bs,
+                                     const int o_off, const int o_ts, const int o_bs,
+                                     const int has_mask, const float scale) {
+    const int bh = get_global_id(1);
+    const int b = bh / heads, h = bh - b * heads;
+    const int j0 = get_global_id(0) * ATT_KROWS;
+    const float scale2 = scale * ATT_LOG2E;
+    __global const float* qp = q + q_off + b * q_bs + h * D;
+    __global const float* kp = k + k_off + b * k_bs + h * D;
+    __global const float* vp = v + v_off + b * v_bs + h * D;
+    __global const float* dop = d_out + o_off + b * o_bs + h * D;
+    __global const float* lsep = lse + bh * q_len;
+    __global const float* dltp = delta + bh * q_len;
+#if ATT_LOCAL
+    __local float q_tile[ATT_QUERIES][D], do_tile[ATT_QUERIES][D];
+    __local float lse_tile[ATT_QUERIES], dlt_tile[ATT_QUERIES];
+#endif
+
+    kvec k_rows[D], v_rows[D], dk[D], dv[D];
+    ATT_GATHER(kvec, KLOAD, ATT_KROWS, k_rows, kp, j0, kv_len, k_ts);
+    ATT_GATHER(kvec, KLOAD, ATT_KROWS, v_rows, vp, j0, kv_len, v_ts);
+    kivec kept;
+    {
+        int flags[ATT_KROWS];
+        ATT_UNROLL
+        for (int r = 0; r < ATT_KROWS; ++r)
+            flags[r] = att_key_kept(key_mask, has_mask, b, j0 + r, kv_len) ? -1 : 0;
+        kept = KLOAD(flags);
+    }
+    for (int d = 0; d < D; ++d)
+        dk[d] = dv[d] = (kvec)(0.f);
+
+    for (int i0 = 0; i0 < q_len; i0 += ATT_QUERIES) {
+#if ATT_LOCAL
+        barrier(CLK_LOCAL_MEM_FENCE);
+        for (int e = get_local_id(0); e < ATT_QUERIES * D; e += ATT_WG) {
+            const int ii = e / D, d = e - ii * D, i = min(i0 + ii, q_len - 1);
+            q_tile[ii][d] = qp[i * q_ts + d];
+            do_tile[ii][d] = dop[i * o_ts + d];
+        }
+        for (int ii = get_local_id(0); ii < ATT_QUERIES; ii += ATT_WG) {
+            const int i = min(i0 + ii, q_len - 1);
+            lse_tile[ii] = lsep[i] * ATT_LOG2E;
+            dlt_tile[ii] = dltp[i];
+        }
+        barrier(CLK_LOCAL_MEM_FENCE);
+#define QRY(ii, d) q_tile[ii][d]
+#define DOUT(ii, d) do_tile[ii][d]
+#define LSE2(ii) lse_tile[ii]
+#define DLT(ii) dlt_tile[ii]
+#else
+        __global const float* qrow[ATT_QUERIES];
+        __global const float* orow[ATT_QUERIES];
+        int irow[ATT_QUERIES];
+        ATT_UNROLL
+        for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+            const int i = min(i0 + ii, q_len - 1);
+            qrow[ii] = qp + i * q_ts;
+            orow[ii] = dop + i * o_ts;
+            irow[ii] = i;
+        }
+#define QRY(ii, d) qrow[ii][d]
+#define DOUT(ii, d) orow[ii][d]
+#define LSE2(ii) (lsep[irow[ii]] * ATT_LOG2E)
+#define DLT(ii) dltp[irow[ii]]
+#endif
+        // Lanes are keys here; the products k.q and v.dO are the same as in the forward and dQ.
+        kvec p[ATT_QUERIES], dp[ATT_QUERIES];
+        ATT_UNROLL
+        for (int ii = 0; ii < ATT_QUERIES; ++ii)
+            p[ii] = dp[ii] = (kvec)(0.f);
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            const kvec kd = k_rows[d], vd = v_rows[d];
+            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                p[ii] = fma((kvec)(QRY(ii, d)), kd, p[ii]);
+                dp[ii] = fma((kvec)(DOUT(ii, d)), vd, dp[ii]);
+            }
+        }
+        ATT_UNROLL
+        for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+            const kvec e = exp2(p[ii] * scale2 - (kvec)(LSE2(ii)));
+            p[ii] = i0 + ii < q_len ? select((kvec)(0.f), e, kept) : (kvec)(0.f);
+            dp[ii] = p[ii] * (dp[ii] - (kvec)(DLT(ii))); // dS (without the scale)
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            kvec a = dv[d], c = dk[d];
+            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                a = fma(p[ii], (kvec)(DOUT(ii, d)), a);
+                c = fma(dp[ii], (kvec)(QRY(ii, d)), c);
+            }
+            dv[d] = a;
+            dk[d] = c;
+        }
+#undef QRY
+#undef DOUT
+#undef LSE2
+#undef DLT
+    }
+
+    if (j0 < kv_len) {
+        ATT_SCATTER(KSTORE, ATT_KROWS, dk, d_k + k_off + b * k_bs + h * D, j0, kv_len, k_ts, scale);
+        ATT_SCATTER(KSTORE, ATT_KROWS, dv, d_v + v_off + b * v_bs + h * D, j0, kv_len, v_ts, 1.f);
+    }
+}

@@ -1,0 +1,240 @@
+// Launchers for kernels/attention.cl: resolve and check the strided layout, pick the tunables,
+// and enqueue forward (one kernel) or backward (delta pre-pass, dQ kernel, dK/dV kernel).
+#include "runtime/ops/attention.hpp"
+
+#include "runtime/tunables.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <string>
+
+namespace gcray::ops {
+namespace {
+
+// One tensor's layout with the defaults filled in, as the kernel's int arguments.
+struct Layout {
+    int offset = 0, token_stride = 0, batch_stride = 0;
+    std::size_t extent = 0; // elements the tensor must hold
+};
+
+struct Resolved {
+    int B = 0, H = 0, Tq = 0, Tk = 0, D = 0;
+    Layout q, k, v, o;
+    float scale = 0;
+};
+
+[[noreturn]] void fail(const char* op, const std::string& what) {
+    throw InvalidArgument(std::string(op) + ": " + what);
+}
+
+Layout resolve_layout(const char* op, const char* arg, int B, int len, int width, int token_stride,
+                      long batch_stride, long offset) {
+    const long ts = token_stride == 0 ? width : token_stride;
+    if (ts < width)
+        fail(op, std::string(arg) + " token stride " + std::to_string(ts) +
+                     " is smaller than heads * head_dim = " + std::to_string(width));
+    const long rows = static_cast<long>(len - 1) * ts + width; // one batch item's span
+    const long bs = batch_stride == 0 ? static_cast<long>(len) * ts : batch_stride;
+    if (B > 1 && bs < rows)
+        fail(op, std::string(arg) + " batch stride " + std::to_string(bs) +
+                     " makes batch items overlap (one item spans " + std::to_string(rows) +
+                     " elements)");
+    if (offset < 0)
+        fail(op, std::string(arg) + " offset " + std::to_string(offset) + " is negative");
+    const long extent = offset + static_cast<long>(B - 1) * bs + rows;
+    if (extent > INT_MAX || bs > INT_MAX)
+        fail(op, std::string(arg) + " spans " + std::to_string(extent) +
+                     " elements, beyond the 32-bit index range of the kernels");
+    Layout l;
+    l.offset = static_cast<int>(offset);
+    l.token_stride = static_cast<int>(ts);
+    l.batch_stride = static_cast<int>(bs);
+    l.extent = static_cast<std::size_t>(extent);
+    return l;
+}
+
+Resolved resolve(const char* op, const AttentionDesc& d) {
+    if (d.batch < 1 || d.heads < 1 || d.q_len < 1 || d.kv_len < 1)
+        fail(op, "batch, heads, q_len and kv_len must be >= 1 (got " + std::to_string(d.batch) +
+                     ", " + std::to_string(d.heads) + ", " + std::to_string(d.q_len) + ", " +
+                     std::to_string(d.kv_len) + ")");
+    if (!attention_head_dim_supported(d.head_dim))
+        fail(op, "head_dim " + std::to_string(d.head_dim) +
+                     " is unsupported (supported: 16, 32, 64, 128)");
+    if (static_cast<long>(d.heads) * d.head_dim > INT_MAX / 2 ||
+        static_cast<long>(d.batch) * d.heads * std::max(d.q_len, d.kv_len) > INT_MAX)
+        fail(op, "shape exceeds the 32-bit index range of the kernels");
+    if (!std::isfinite(d.scale))
+        fail(op, "scale must be finite");
+    Resolved r;
+    r.B = d.batch;
+    r.H = d.heads;
+    r.Tq = d.q_len;
+    r.Tk = d.kv_len;
+    r.D = d.head_dim;
+    const int width = d.heads * d.head_dim;
+    r.q = resolve_layout(op, "q", r.B, r.Tq, width, d.q_token_stride, d.q_batch_stride, d.q_offset);
+    r.k = resolve_layout(op, "k", r.B, r.Tk, width, d.k_token_stride, d.k_batch_stride, d.k_offset);
+    r.v = resolve_layout(op, "v", r.B, r.Tk, width, d.v_token_stride, d.v_batch_stride, d.v_offset);
+    r.o =
+        resolve_layout(op, "out", r.B, r.Tq, width, d.o_token_stride, d.o_batch_stride, d.o_offset);
+    r.scale = d.scale != 0 ? d.scale : static_cast<float>(1.0 / std::sqrt(double(d.head_dim)));
+    return r;
+}
+
+bool valid_width(int w) {
+    return w == 1 || w == 2 || w == 4 || w == 8 || w == 16;
+}
+
+AttentionParams checked_params(const char* op, Context& ctx, const AttentionParams* given,
+                               int head_dim) {
+    const AttentionParams p = given ? *given : attention_default_params(ctx.device());
+    if (!valid_width(p.rows) || !valid_width(p.key_rows))
+        fail(op, "params.rows and params.key_rows must be 1, 2, 4, 8 or 16");
+    if (p.keys < 1 || p.keys > 128 || p.queries < 1 || p.queries > 128)
+        fail(op, "params.keys and params.queries must be in [1, 128]");
+    if (p.work_group < 1 ||
+        static_cast<std::size_t>(p.work_group) > ctx.device().max_work_group_size)
+        fail(op, "params.work_group " + std::to_string(p.work_group) +
+                     " is outside [1, device max work-group size]");
+    if (p.d_unroll < 1 || p.d_unroll > head_dim)
+        fail(op, "params.d_unroll must be in [1, head_dim]");
+    if (p.use_local != 0 && p.use_local != 1)
+        fail(op, "params.use_local must be 0 or 1");
+    const std::size_t local_bytes =
+        p.use_local ? sizeof(float) * (2u * static_cast<std::size_t>(std::max(p.keys, p.queries)) *
+                                           static_cast<std::size_t>(head_dim) +
+                                       2u * static_cast<std::size_t>(p.queries))
+                    : 0;
+    if (local_bytes > ctx.device().local_mem_bytes)
+        fail(op, "params need " + std::to_string(local_bytes) +
+                     " bytes of local memory, device has " +
+                     std::to_string(ctx.device().local_mem_bytes));
+    return p;
+}
+
+const Kernel& attention_kernel(Context& ctx, const char* op, const char* name,
+                               const AttentionParams& p, int head_dim) {
+    Defines defs;
+    defs.set("ATT_HEAD_DIM", head_dim)
+        .set("ATT_ROWS", p.rows)
+        .set("ATT_KEYS", p.keys)
+        .set("ATT_KROWS", p.key_rows)
+        .set("ATT_QUERIES", p.queries)
+        .set("ATT_WG", p.work_group)
+        .set("ATT_LOCAL", p.use_local)
+        .set("ATT_D_UNROLL", p.d_unroll);
+    const Kernel& k = ctx.kernel("attention", name, defs.list());
+    if (static_cast<std::size_t>(p.work_group) > k.max_work_group_size)
+        fail(op, std::string("params.work_group ") + std::to_string(p.work_group) + " exceeds " +
+                     name + "'s limit of " + std::to_string(k.max_work_group_size) +
+                     " on this device");
+    return k;
+}
+
+std::size_t row_count(const Resolved& r) {
+    return static_cast<std::size_t>(r.B) * static_cast<std::size_t>(r.H) *
+           static_cast<std::size_t>(r.Tq);
+}
+
+void check_tensors(const char* op, const Resolved& r, const Tensor& q, const Tensor& k,
+                   const Tensor& v, const Tensor* key_mask, const Tensor& out, const Tensor& lse) {
+    require_elements(q, r.q.extent, DType::f32, op, "q");
+    require_elements(k, r.k.extent, DType::f32, op, "k");
+    require_elements(v, r.v.extent, DType::f32, op, "v");
+    if (key_mask)
+        require_elements(*key_mask, static_cast<std::size_t>(r.B) * static_cast<std::size_t>(r.Tk),
+                         DType::i32, op, "key_mask");
+    require_elements(out, r.o.extent, DType::f32, op, "out");
+    require_elements(lse, row_count(r), DType::f32, op, "lse");
+}
+
+// Work-groups over row blocks along dimension 0, one (batch, head) pair per index of dimension 1.
+Range blocks(int len, int rows_per_item, int work_group, int BH) {
+    const std::size_t items = static_cast<std::size_t>((len + rows_per_item - 1) / rows_per_item);
+    return Range(round_up(items, static_cast<std::size_t>(work_group)),
+                 static_cast<std::size_t>(BH));
+}
+
+} // namespace
+
+bool attention_head_dim_supported(int head_dim) {
+    return head_dim == 16 || head_dim == 32 || head_dim == 64 || head_dim == 128;
+}
+
+AttentionParams attention_default_params(const DeviceInfo& d) {
+    // CPU (PoCL): wide vectors over query/key rows, no local memory (it is plain global memory
+    // there). GPU: one row per work-item, the work-group shares each block through local memory.
+    const AttentionParams cpu{16, 8, 16, 8, 4, 0, 2};
+    const AttentionParams gpu{1, 32, 1, 32, 64, 1, 4};
+    return lookup_defaults<AttentionParams>(d,
+                                            {
+                                                {"pocl", "", "", cpu},
+                                                {"nvidia", "", "", gpu},
+                                                {"amd", "", "", gpu},
+                                            },
+                                            d.is_gpu() ? gpu : cpu);
+}
+
+std::size_t attention_workspace_elements(const AttentionDesc& d) {
+    return row_count(resolve("attention_workspace_elements", d));
+}
+
+void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& q, const Tensor& k,
+                       const Tensor& v, const Tensor* key_mask, const Tensor& out,
+                       const Tensor& lse, const AttentionParams* params) {
+    const char* op = "attention_forward";
+    const Resolved r = resolve(op, desc);
+    check_tensors(op, r, q, k, v, key_mask, out, lse);
+    const AttentionParams p = checked_params(op, ctx, params, r.D);
+    const Kernel& kern = attention_kernel(ctx, op, "attention_forward", p, r.D);
+    ctx.launch(kern, blocks(r.Tq, p.rows, p.work_group, r.B * r.H), Range(p.work_group, 1), q, k, v,
+               key_mask ? *key_mask : q, out, lse, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
+               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
+               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
+               key_mask ? 1 : 0, r.scale);
+}
+
+void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q, const Tensor& k,
+                        const Tensor& v, const Tensor* key_mask, const Tensor& out,
+                        const Tensor& lse, const Tensor& d_out, const Tensor& d_q,
+                        const Tensor& d_k, const Tensor& d_v, AttentionWorkspace& ws,
+                        const AttentionParams* params) {
+    const char* op = "attention_backward";
+    const Resolved r = resolve(op, desc);
+    check_tensors(op, r, q, k, v, key_mask, out, lse);
+    require_elements(d_out, r.o.extent, DType::f32, op, "d_out");
+    require_elements(d_q, r.q.extent, DType::f32, op, "d_q");
+    require_elements(d_k, r.k.extent, DType::f32, op, "d_k");
+    require_elements(d_v, r.v.extent, DType::f32, op, "d_v");
+    const AttentionParams p = checked_params(op, ctx, params, r.D);
+    const std::size_t rows = row_count(r);
+    if (!ws.delta || ws.delta.dtype() != DType::f32 || ws.delta.numel() < rows)
+        ws.delta = ctx.tensor({static_cast<std::int64_t>(rows)}, DType::f32, "attention_delta");
+    const Tensor& mask = key_mask ? *key_mask : q;
+    const int has_mask = key_mask ? 1 : 0;
+    const int BH = r.B * r.H;
+
+    const Kernel& kd = attention_kernel(ctx, op, "attention_backward_delta", p, r.D);
+    const std::size_t delta_local = std::min<std::size_t>(64, kd.max_work_group_size);
+    ctx.launch(kd, Range(round_up(static_cast<std::size_t>(r.Tq), delta_local), BH),
+               Range(delta_local, 1), out, d_out, ws.delta, r.H, r.Tq, r.o.offset, r.o.token_stride,
+               r.o.batch_stride);
+
+    const Kernel& kq = attention_kernel(ctx, op, "attention_backward_dq", p, r.D);
+    ctx.launch(kq, blocks(r.Tq, p.rows, p.work_group, BH), Range(p.work_group, 1), q, k, v, mask,
+               d_out, lse, ws.delta, d_q, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
+               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
+               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
+               has_mask, r.scale);
+
+    const Kernel& kkv = attention_kernel(ctx, op, "attention_backward_dkv", p, r.D);
+    ctx.launch(kkv, blocks(r.Tk, p.key_rows, p.work_group, BH), Range(p.work_group, 1), q, k, v,
+               mask, d_out, lse, ws.delta, d_k, d_v, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
+               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
+               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
+               has_mask, r.scale);
+}
+
+} // namespace gcray::ops
