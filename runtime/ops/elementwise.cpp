@@ -1,6 +1,9 @@
 // Launchers for kernels/elementwise.cl.
 #include "runtime/ops/elementwise.hpp"
 
+#include "runtime/ops/reduce.hpp"
+
+#include <algorithm>
 #include <climits>
 
 namespace gcray::ops {
@@ -12,6 +15,38 @@ int count(const Tensor& out, long n, const char* op) {
         throw InvalidArgument(std::string(op) + ": " + std::to_string(elems) +
                               " elements exceed the 32-bit index range of the kernel");
     return static_cast<int>(elems);
+}
+
+// Validates a [B * T, C] problem and returns its element count.
+std::size_t check_btc(int B, int T, int C, const char* op) {
+    if (B < 0 || T < 0 || C < 0)
+        throw InvalidArgument(std::string(op) + ": B, T and C must be >= 0, got " +
+                              std::to_string(B) + ", " + std::to_string(T) + ", " +
+                              std::to_string(C));
+    const long long n = static_cast<long long>(B) * T * C;
+    if (n > INT_MAX)
+        throw InvalidArgument(std::string(op) + ": " + std::to_string(n) +
+                              " elements exceed the 32-bit index range of the kernel");
+    return static_cast<std::size_t>(n);
+}
+
+void require_vectors(const RowVectors& v, int B, int C, const char* op, const char* arg) {
+    if (v.ld < C || v.offset < 0)
+        throw InvalidArgument(std::string(op) + ": argument '" + arg +
+                              "' needs ld >= " + std::to_string(C) + " and offset >= 0, got ld " +
+                              std::to_string(v.ld) + ", offset " + std::to_string(v.offset));
+    const long long last = B == 0 ? 0 : v.offset + static_cast<long long>(B - 1) * v.ld + C;
+    if (last > INT_MAX)
+        throw InvalidArgument(std::string(op) + ": argument '" + arg +
+                              "' exceeds the 32-bit index range of the kernel");
+    require_elements(v.t, static_cast<std::size_t>(last), DType::f32, op, arg);
+}
+
+// 2-D launch over (columns, rows) with the row uniform in a work-group.
+constexpr std::size_t kRowGroup = 64;
+
+Range rows_local(const DeviceInfo& d) {
+    return Range(std::min(kRowGroup, d.max_work_group_size), 1);
 }
 
 } // namespace
@@ -63,6 +98,95 @@ void scale(Context& ctx, const Tensor& out, const Tensor& in, float alpha, long 
     const std::size_t local = elementwise_local_size(ctx.device());
     ctx.launch(ctx.kernel("elementwise", "scale_f32"), Range(elems), Range(local), out, in, alpha,
                elems);
+}
+
+void add_rows(Context& ctx, const Tensor& out, const Tensor& x, const Tensor& bias, int rows,
+              int cols, int period) {
+    const char* op = "add_rows";
+    const std::size_t n = check_btc(1, rows, cols, op);
+    if (period < 1)
+        throw InvalidArgument(std::string(op) + ": period must be >= 1");
+    require_elements(out, n, DType::f32, op, "out");
+    require_elements(x, n, DType::f32, op, "x");
+    require_elements(bias, static_cast<std::size_t>(period) * static_cast<std::size_t>(cols),
+                     DType::f32, op, "bias");
+    ctx.launch(ctx.kernel("elementwise", "add_rows_f32"),
+               Range(static_cast<std::size_t>(cols), static_cast<std::size_t>(rows)),
+               rows_local(ctx.device()), out, x, bias, rows, cols, period);
+}
+
+void add_rows_backward(Context& ctx, const Tensor& d_bias, const Tensor& d_out, int rows, int cols,
+                       int period) {
+    const char* op = "add_rows_backward";
+    check_btc(1, rows, cols, op);
+    if (period < 1 || rows % period != 0)
+        throw InvalidArgument(std::string(op) + ": rows (" + std::to_string(rows) +
+                              ") must be a multiple of period (" + std::to_string(period) + ")");
+    // Rows r and r + period hit the same bias row: a column sum over [rows / period,
+    // period * cols].
+    require_elements(d_bias, static_cast<std::size_t>(period) * static_cast<std::size_t>(cols),
+                     DType::f32, op, "d_bias");
+    column_sum(ctx, d_bias, d_out, rows / period, period * cols);
+}
+
+void modulate(Context& ctx, const Tensor& out, const Tensor& x, const RowVectors& shift,
+              const RowVectors& scale, int B, int T, int C) {
+    const char* op = "modulate";
+    const std::size_t n = check_btc(B, T, C, op);
+    require_elements(out, n, DType::f32, op, "out");
+    require_elements(x, n, DType::f32, op, "x");
+    require_vectors(shift, B, C, op, "shift");
+    require_vectors(scale, B, C, op, "scale");
+    ctx.launch(ctx.kernel("elementwise", "modulate_f32"),
+               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B) * T),
+               rows_local(ctx.device()), out, x, shift.t, scale.t, B, T, C, shift.ld, shift.offset,
+               scale.ld, scale.offset);
+}
+
+void modulate_backward(Context& ctx, const Tensor& dx, const RowVectors& d_shift,
+                       const RowVectors& d_scale, const Tensor& d_out, const Tensor& x,
+                       const RowVectors& scale, int B, int T, int C) {
+    const char* op = "modulate_backward";
+    const std::size_t n = check_btc(B, T, C, op);
+    require_elements(dx, n, DType::f32, op, "dx");
+    require_vectors(d_shift, B, C, op, "d_shift");
+    require_vectors(d_scale, B, C, op, "d_scale");
+    require_elements(d_out, n, DType::f32, op, "d_out");
+    require_elements(x, n, DType::f32, op, "x");
+    require_vectors(scale, B, C, op, "scale");
+    ctx.launch(ctx.kernel("elementwise", "modulate_backward_f32"),
+               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B)),
+               rows_local(ctx.device()), dx, d_shift.t, d_scale.t, d_out, x, scale.t, B, T, C,
+               d_shift.ld, d_shift.offset, d_scale.ld, d_scale.offset, scale.ld, scale.offset);
+}
+
+void gated_add(Context& ctx, const Tensor& out, const Tensor& resid, const RowVectors& gate,
+               const Tensor& y, int B, int T, int C) {
+    const char* op = "gated_add";
+    const std::size_t n = check_btc(B, T, C, op);
+    require_elements(out, n, DType::f32, op, "out");
+    require_elements(resid, n, DType::f32, op, "resid");
+    require_vectors(gate, B, C, op, "gate");
+    require_elements(y, n, DType::f32, op, "y");
+    ctx.launch(ctx.kernel("elementwise", "gated_add_f32"),
+               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B) * T),
+               rows_local(ctx.device()), out, resid, gate.t, y, B, T, C, gate.ld, gate.offset);
+}
+
+void gated_add_backward(Context& ctx, const Tensor& d_y, const RowVectors& d_gate,
+                        const Tensor& d_out, const Tensor& y, const RowVectors& gate, int B, int T,
+                        int C) {
+    const char* op = "gated_add_backward";
+    const std::size_t n = check_btc(B, T, C, op);
+    require_elements(d_y, n, DType::f32, op, "d_y");
+    require_vectors(d_gate, B, C, op, "d_gate");
+    require_elements(d_out, n, DType::f32, op, "d_out");
+    require_elements(y, n, DType::f32, op, "y");
+    require_vectors(gate, B, C, op, "gate");
+    ctx.launch(ctx.kernel("elementwise", "gated_add_backward_f32"),
+               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B)),
+               rows_local(ctx.device()), d_y, d_gate.t, d_out, y, gate.t, B, T, C, d_gate.ld,
+               d_gate.offset, gate.ld, gate.offset);
 }
 
 } // namespace gcray::ops
