@@ -73,9 +73,10 @@ int main(int argc, char** argv) {
         std::printf("# OpenBLAS threads: %d (%s)\n", openblas_get_num_threads(),
                     openblas_get_config());
         const ops::GemmParams params = ops::gemm_default_params(ctx.device());
-        std::printf("# our params: tiled=%d mr=%d vw=%d nv=%d ku=%d wg=%dx%d pack_a=%d\n",
-                    params.tiled, params.mr, params.vw, params.nv, params.ku, params.wg_m,
-                    params.wg_n, params.pack_a);
+        std::printf("# our params: tiled=%d mr=%d vw=%d nv=%d wg=%d group_m=%d l2_kib=%d "
+                    "pack_a=%d pack_t16=%d\n",
+                    params.tiled, params.mr, params.vw, params.nv, params.wg, params.group_m,
+                    params.l2_kib, params.pack_a, params.pack_t16);
         std::printf("# times: median of %d rounds x %d reps (after %d warm-up) each\n", rounds,
                     opt.reps, opt.warmup);
 

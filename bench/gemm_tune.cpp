@@ -6,13 +6,17 @@
 
 #include <cblas.h>
 
+#include <sys/resource.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 using namespace gcray;
@@ -22,7 +26,7 @@ namespace {
 const char* kUsage =
     "usage: bench_gemm_tune [--shape MxNxK[:OP]]... [--profile] [CANDIDATE]...\n"
     "  OP is NN (default), NT, TN or TT. A CANDIDATE is a comma-separated list of GemmParams\n"
-    "  fields overriding the device defaults, e.g. mr=14,nv=2,wg_m=4 or tiled=1,mwg=32;\n"
+    "  fields overriding the device defaults, e.g. mr=14,nv=2,group_m=8 or tiled=1,mwg=32;\n"
     "  'default' is the defaults themselves. Without candidates, the defaults are timed.\n";
 
 struct TuneShape {
@@ -51,25 +55,33 @@ ops::GemmParams parse_candidate(const std::string& spec, ops::GemmParams p) {
             throw InvalidArgument("bad candidate field '" + item + "' (want name=value)");
         const std::string k = item.substr(0, eq);
         const int v = std::atoi(item.c_str() + eq + 1);
-        int* field = k == "tiled"    ? &p.tiled
-                     : k == "mr"     ? &p.mr
-                     : k == "vw"     ? &p.vw
-                     : k == "nv"     ? &p.nv
-                     : k == "ku"     ? &p.ku
-                     : k == "wg_m"   ? &p.wg_m
-                     : k == "wg_n"   ? &p.wg_n
-                     : k == "pack_a" ? &p.pack_a
-                     : k == "mwg"    ? &p.mwg
-                     : k == "nwg"    ? &p.nwg
-                     : k == "kwg"    ? &p.kwg
-                     : k == "mdimc"  ? &p.mdimc
-                     : k == "ndimc"  ? &p.ndimc
-                                     : nullptr;
+        int* field = k == "tiled"      ? &p.tiled
+                     : k == "mr"       ? &p.mr
+                     : k == "vw"       ? &p.vw
+                     : k == "nv"       ? &p.nv
+                     : k == "pack_t16" ? &p.pack_t16
+                     : k == "wg"       ? &p.wg
+                     : k == "group_m"  ? &p.group_m
+                     : k == "l2_kib"   ? &p.l2_kib
+                     : k == "pack_a"   ? &p.pack_a
+                     : k == "mwg"      ? &p.mwg
+                     : k == "nwg"      ? &p.nwg
+                     : k == "kwg"      ? &p.kwg
+                     : k == "mdimc"    ? &p.mdimc
+                     : k == "ndimc"    ? &p.ndimc
+                                       : nullptr;
         if (field == nullptr)
             throw InvalidArgument("unknown GemmParams field '" + k + "'");
         *field = v;
     }
     return p;
+}
+
+double cpu_seconds() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+           1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
 std::vector<float> random_vector(std::size_t n, unsigned seed) {
@@ -157,12 +169,19 @@ int main(int argc, char** argv) {
                 }
                 auto ours = [&] { ops::gemm(ctx, d, ta, tb, tc, nullptr, nullptr, p); };
                 const bench::Timing tob = bench::time_host(openblas, opt.warmup, opt.reps);
+                // OpenBLAS's idle threads spin for a while after a call; let them go to sleep.
+                std::this_thread::sleep_for(std::chrono::milliseconds(200));
+                // Process CPU time per call as well as wall time: on a shared machine the wall
+                // time includes time other programs ran, the CPU time mostly does not.
+                const double cpu0 = cpu_seconds();
                 const bench::Timing t = bench::time_device(ctx, ours, opt.warmup, opt.reps);
-                std::printf("%-40s %8.3f ms (min %8.3f) %7.1f GF/s | OpenBLAS %8.3f ms %7.1f GF/s "
-                            "| ratio %.2f\n",
-                            spec.c_str(), t.median_ms, t.min_ms, flop / (t.median_ms * 1e6),
-                            tob.median_ms, flop / (tob.median_ms * 1e6),
-                            tob.median_ms / t.median_ms);
+                const double cpu_ms =
+                    (cpu_seconds() - cpu0) * 1e3 / static_cast<double>(opt.warmup + opt.reps);
+                std::printf("%-32s %8.3f ms (min %8.3f, cpu %8.3f) %6.1f GF/s | OpenBLAS %8.3f ms "
+                            "(min %8.3f) | ratio %.2f (of minima %.2f)\n",
+                            spec.c_str(), t.median_ms, t.min_ms, cpu_ms, flop / (t.median_ms * 1e6),
+                            tob.median_ms, tob.min_ms, tob.median_ms / t.median_ms,
+                            tob.min_ms / t.min_ms);
                 csv.row({std::to_string(s.M), std::to_string(s.N), std::to_string(s.K), op,
                          "\"" + spec + "\"", bench::fmt(t.median_ms, 4), bench::fmt(t.min_ms, 4),
                          bench::fmt(flop / (t.median_ms * 1e6), 2), bench::fmt(tob.median_ms, 4),

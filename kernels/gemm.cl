@@ -22,9 +22,6 @@
 #ifndef GEMM_NV
 #define GEMM_NV 2 // gemm_reg: vectors per tile row, so the tile has NR = VW * NV columns
 #endif
-#ifndef GEMM_KU
-#define GEMM_KU 1 // gemm_reg: unroll factor of the K loop
-#endif
 #ifndef GEMM_MWG
 #define GEMM_MWG 64 // gemm_tiled: rows of C per work-group
 #endif
@@ -116,6 +113,49 @@ void gemm_pack_kc(__global const float* restrict src, __global float* restrict d
         d[j] = (k < K && p0 + j < P) ? s[(long)j * sp] : 0.0f;
 }
 
+// The same copy for panel widths that are multiples of 16, by 16 x 16 blocks transposed in
+// registers: one work-item loads 16 source rows of 16 consecutive k and stores 16 panel rows of
+// 16 consecutive p. Four rounds of "even halves | odd halves" interleaving transpose a 16 x 16
+// block (each output vector is one two-source permute on AVX-512), which beats 256 strided
+// scalar stores. Edge blocks fall back to element copies: global (P/16 blocks, Kp/16, batch).
+void gemm_pack_kc16(__global const float* restrict src, __global float* restrict dst, const int W,
+                    const int P, const int K, const int Kp, const int sp,
+                    const int src_batch_stride) {
+    const int jb = get_global_id(0), kb = get_global_id(1), b = get_global_id(2);
+    const int panels = (P + W - 1) / W, per_panel = W / 16;
+    if (jb >= panels * per_panel || kb * 16 >= Kp)
+        return;
+    const int panel = jb / per_panel, j0 = (jb - panel * per_panel) * 16;
+    const int p0 = panel * W + j0, k0 = kb * 16;
+    __global float* d = dst + ((long)b * panels + panel) * Kp * W + (long)k0 * W + j0;
+    __global const float* s = src + (long)b * src_batch_stride + (long)p0 * sp + k0;
+    if (p0 + 16 <= P && k0 + 16 <= K) {
+        float16 x[16], y[16];
+#pragma unroll
+        for (int j = 0; j < 16; ++j)
+            x[j] = vload16(0, s + (long)j * sp);
+#pragma unroll
+        for (int round = 0; round < 4; ++round) {
+#pragma unroll
+            for (int i = 0; i < 8; ++i) {
+                y[i] = (float16)(x[2 * i].even, x[2 * i + 1].even);
+                y[8 + i] = (float16)(x[2 * i].odd, x[2 * i + 1].odd);
+            }
+#pragma unroll
+            for (int i = 0; i < 16; ++i)
+                x[i] = y[i];
+        }
+#pragma unroll
+        for (int kk = 0; kk < 16; ++kk)
+            vstore16(x[kk], 0, d + (long)kk * W);
+    } else {
+        for (int kk = 0; kk < 16 && k0 + kk < Kp; ++kk)
+            for (int j = 0; j < 16; ++j)
+                d[(long)kk * W + j] =
+                    (k0 + kk < K && p0 + j < P) ? s[(long)j * sp + kk] : 0.0f;
+    }
+}
+
 __kernel void gemm_pack_a_pc(__global const float* restrict src, // A[b] stored [K][lda] (trans_a)
                              __global float* restrict dst,       // [batch][panels][Kp][PANEL_A]
                              const int M, const int K, const int Kp, const int lda,
@@ -130,6 +170,13 @@ __kernel void gemm_pack_a_kc(__global const float* restrict src, // A[b] stored 
     gemm_pack_kc(src, dst, GEMM_PANEL_A, M, K, Kp, lda, src_batch_stride);
 }
 
+__kernel void gemm_pack_a_kc16(__global const float* restrict src, // A[b] stored [M][lda]
+                               __global float* restrict dst, // [batch][panels][Kp][PANEL_A]
+                               const int M, const int K, const int Kp, const int lda,
+                               const int src_batch_stride) {
+    gemm_pack_kc16(src, dst, GEMM_PANEL_A, M, K, Kp, lda, src_batch_stride);
+}
+
 __kernel void gemm_pack_b_pc(__global const float* restrict src, // B[b] stored [K][ldb]
                              __global float* restrict dst,       // [batch][panels][Kp][PANEL_B]
                              const int N, const int K, const int Kp, const int ldb,
@@ -142,6 +189,13 @@ __kernel void gemm_pack_b_kc(__global const float* restrict src, // B[b] stored 
                              const int N, const int K, const int Kp, const int ldb,
                              const int src_batch_stride) {
     gemm_pack_kc(src, dst, GEMM_PANEL_B, N, K, Kp, ldb, src_batch_stride);
+}
+
+__kernel void gemm_pack_b_kc16(__global const float* restrict src, // B[b] stored [N][ldb]
+                               __global float* restrict dst, // [batch][panels][Kp][PANEL_B]
+                               const int N, const int K, const int Kp, const int ldb,
+                               const int src_batch_stride) {
+    gemm_pack_kc16(src, dst, GEMM_PANEL_B, N, K, Kp, ldb, src_batch_stride);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -164,7 +218,8 @@ void gemm_store1(__global float* c, __global float* pre, __global const float* b
 }
 
 // ---------------------------------------------------------------------------------------------
-// Register-blocked path. Work-item (nt, mt, b) computes rows mt*MR.. and columns nt*NR.. of C[b].
+// Register-blocked path. Work-item (t, 0, b) computes the tile (mt, nt) = gemm_tile_of(t): rows
+// mt*MR.. and columns nt*NR.. of C[b].
 void gemm_reg_tile(const int a_packed, __global const float* restrict A,
                    __global const float* restrict Bp, __global float* C,
                    __global const float* restrict bias, __global float* pre, const int M,
@@ -186,7 +241,6 @@ void gemm_reg_tile(const int a_packed, __global const float* restrict A,
     if (a_packed) {
         // Panels [K][MR]: the MR values of one k are adjacent.
         __global const float* ap = A + (long)b * a_stride + (long)mt * K * GEMM_MR;
-#pragma unroll GEMM_KU
         for (int k = 0; k < K; ++k) {
             VECF bv[GEMM_NV];
 #pragma unroll
@@ -208,7 +262,6 @@ void gemm_reg_tile(const int a_packed, __global const float* restrict A,
 #pragma unroll
         for (int r = 0; r < GEMM_MR; ++r)
             ar[r] = A + (long)b * a_stride + (long)min(m0 + r, M - 1) * lda;
-#pragma unroll GEMM_KU
         for (int k = 0; k < K; ++k) {
             VECF bv[GEMM_NV];
 #pragma unroll
@@ -268,26 +321,53 @@ void gemm_reg_tile(const int a_packed, __global const float* restrict A,
     }
 }
 
-// Work-item order: dimension 0 walks column tiles, so neighbouring work-groups share the rows
-// of A they read while the packed B panels stream.
+// Tile order. PoCL runs work-groups in order of their linear id, each thread taking chunks of
+// consecutive ids, so the order decides what stays in cache: tiles come in groups of group_m
+// row tiles; inside a group the row tile changes fastest, so a packed B panel is reused from L1/L2
+// by group_m tiles in a row while the group's rows of A (sized to fit L2) are reused by every
+// column tile. group_m = 1 walks along rows of C, group_m >= the row-tile count down columns.
+void gemm_tile_of(const int t, const int tiles_m, const int tiles_n, const int group_m, int* mt,
+                  int* nt) {
+    const int per_group = group_m * tiles_n;
+    const int g = t / per_group;
+    const int base = g * group_m;
+    const int rows = min(group_m, tiles_m - base);
+    const int r = t - g * per_group;
+    *nt = r / rows;
+    *mt = base + r % rows;
+}
+
 #define GEMM_REG_ARGS                                                                              \
     __global const float *restrict A, __global const float *restrict Bp, __global float *C,        \
         __global const float *restrict bias, __global float *pre, const int M, const int N,        \
         const int K, const int lda, const int ldc, const int a_stride, const int b_stride,         \
-        const int c_stride, const float alpha, const float beta, const int flags
+        const int c_stride, const float alpha, const float beta, const int flags,              \
+        const int group_m
 
 // A[b] row-major [M][lda] read in place (a_stride: elements between batch items, 0 = shared).
 // Bp: [batch_b][N/NR panels][K][NR] (b_stride elements per item, 0 = shared); C, pre: [M][ldc]
 // per item at c_stride; bias: [N].
 __kernel void gemm_reg_direct(GEMM_REG_ARGS) {
+    const int tiles_m = (M + GEMM_MR - 1) / GEMM_MR, tiles_n = (N + GEMM_NR - 1) / GEMM_NR;
+    const int t = get_global_id(0);
+    if (t >= tiles_m * tiles_n)
+        return;
+    int mt, nt;
+    gemm_tile_of(t, tiles_m, tiles_n, group_m, &mt, &nt);
     gemm_reg_tile(0, A, Bp, C, bias, pre, M, N, K, lda, ldc, a_stride, b_stride, c_stride, alpha,
-                  beta, flags, get_global_id(0), get_global_id(1), get_global_id(2));
+                  beta, flags, nt, mt, get_global_id(2));
 }
 
 // The same with A packed: [batch_a][M/MR panels][K][MR] (lda unused).
 __kernel void gemm_reg_packed(GEMM_REG_ARGS) {
+    const int tiles_m = (M + GEMM_MR - 1) / GEMM_MR, tiles_n = (N + GEMM_NR - 1) / GEMM_NR;
+    const int t = get_global_id(0);
+    if (t >= tiles_m * tiles_n)
+        return;
+    int mt, nt;
+    gemm_tile_of(t, tiles_m, tiles_n, group_m, &mt, &nt);
     gemm_reg_tile(1, A, Bp, C, bias, pre, M, N, K, lda, ldc, a_stride, b_stride, c_stride, alpha,
-                  beta, flags, get_global_id(0), get_global_id(1), get_global_id(2));
+                  beta, flags, nt, mt, get_global_id(2));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -116,6 +116,7 @@ GemmParams gemm_default_params(const DeviceInfo& device) {
     // 4 x 4 accumulators each (a common, safe shape; not tuned on these devices yet).
     GemmParams gpu;
     gpu.tiled = 1;
+    gpu.pack_t16 = 0; // element copies coalesce on GPUs; 16-wide register rows per item do not
     GemmParams small = gpu;
     small.mwg = small.nwg = 32;
     small.mdimc = small.ndimc = 8;
@@ -134,10 +135,14 @@ void validate_gemm_params(const GemmParams& p) {
             bad("vw must be 4, 8 or 16");
         if (p.nv < 1 || p.nv > 8)
             bad("nv must be in [1, 8]");
-        if (p.ku < 1 || p.ku > 16)
-            bad("ku must be in [1, 16]");
-        if (p.wg_m < 1 || p.wg_n < 1 || p.wg_m * p.wg_n > 1024)
-            bad("wg_m and wg_n must be positive with wg_m * wg_n <= 1024");
+        if (p.wg < 1 || p.wg > 1024)
+            bad("wg must be in [1, 1024]");
+        if (p.group_m < 0)
+            bad("group_m must not be negative");
+        if (p.l2_kib < 1)
+            bad("l2_kib must be positive");
+        if (p.pack_t16 != 0 && p.pack_t16 != 1)
+            bad("pack_t16 must be 0 or 1");
         if (p.pack_a != 0 && p.pack_a != 1)
             bad("pack_a must be 0 or 1");
     } else {
@@ -156,7 +161,7 @@ std::vector<std::string> gemm_defines(const GemmParams& p) {
     Defines d;
     d.set("GEMM_TILED", p.tiled);
     if (p.tiled == 0) {
-        d.set("GEMM_MR", p.mr).set("GEMM_VW", p.vw).set("GEMM_NV", p.nv).set("GEMM_KU", p.ku);
+        d.set("GEMM_MR", p.mr).set("GEMM_VW", p.vw).set("GEMM_NV", p.nv);
     } else {
         d.set("GEMM_MWG", p.mwg).set("GEMM_NWG", p.nwg).set("GEMM_KWG", p.kwg);
         d.set("GEMM_MDIMC", p.mdimc).set("GEMM_NDIMC", p.ndimc);
@@ -246,10 +251,22 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
                       static_cast<std::size_t>(checked_int(
                           static_cast<std::int64_t>(packed_b_one) * batch_b, "packed B batch")),
                       "gemm_packed_b");
+    // Packs a source whose K dimension is contiguous ("kc": B^T, row-major A).
+    auto pack_kc = [&](const char* family_kernel, const Tensor& src, const Tensor& dst, int P,
+                       int W, int ld, int src_stride, int items) {
+        const std::string name = family_kernel;
+        if (p.pack_t16 == 1 && W % 16 == 0) {
+            const Kernel& k = ctx.kernel("gemm", name + "16", defines);
+            ctx.launch(k, Range(ceil_div(P, W) * (W / 16), ceil_div(Kp, 16), items),
+                       Range(1, local_size(k, 16), 1), src, dst, P, K, Kp, ld, src_stride);
+        } else {
+            const Kernel& k = ctx.kernel("gemm", name, defines);
+            ctx.launch(k, Range(Kp, ceil_div(P, W), items), Range(local_size(k, 64), 1, 1), src,
+                       dst, P, K, Kp, ld, src_stride);
+        }
+    };
     if (desc.trans_b) {
-        const Kernel& k = ctx.kernel("gemm", "gemm_pack_b_kc", defines);
-        ctx.launch(k, Range(Kp, panels_b, batch_b), Range(local_size(k, 64), 1, 1), B, Bp, N, K, Kp,
-                   ldb, stride_b);
+        pack_kc("gemm_pack_b_kc", B, Bp, N, panel_b, ldb, stride_b, batch_b);
     } else {
         const Kernel& k = ctx.kernel("gemm", "gemm_pack_b_pc", defines);
         ctx.launch(k, Range(panels_b, Kp, batch_b), Range(1, local_size(k, 64), 1), B, Bp, N, K, Kp,
@@ -275,9 +292,7 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
             ctx.launch(k, Range(panels_a, Kp, batch_a), Range(1, local_size(k, 64), 1), A, Ap, M, K,
                        Kp, lda, stride_a);
         } else {
-            const Kernel& k = ctx.kernel("gemm", "gemm_pack_a_kc", defines);
-            ctx.launch(k, Range(Kp, panels_a, batch_a), Range(local_size(k, 64), 1, 1), A, Ap, M, K,
-                       Kp, lda, stride_a);
+            pack_kc("gemm_pack_a_kc", A, Ap, M, panel_a, lda, stride_a, batch_a);
         }
     }
     const int b_stride = desc.stride_b == 0 ? 0 : packed_b_one;
@@ -292,9 +307,20 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     } else {
         const Kernel& k =
             ctx.kernel("gemm", pack_a ? "gemm_reg_packed" : "gemm_reg_direct", defines);
-        ctx.launch(k, Range(panels_b, ceil_div(M, p.mr), batch), Range(p.wg_n, p.wg_m, 1), Ap, Bp,
-                   C, bias_t, pre_t, M, N, K, lda, ldc, a_stride, b_stride, stride_c, desc.alpha,
-                   desc.beta, flags);
+        const int tiles_m = static_cast<int>(ceil_div(M, p.mr));
+        int group_m = p.group_m;
+        if (group_m == 0) {
+            // The group's rows of A (group_m * mr rows of K floats) take about half of l2_kib,
+            // leaving the rest for the B panel in use and C.
+            const std::int64_t row_bytes = static_cast<std::int64_t>(p.mr) * K * 4;
+            group_m = static_cast<int>(
+                std::max<std::int64_t>(1, static_cast<std::int64_t>(p.l2_kib) * 512 / row_bytes));
+        }
+        group_m = std::min(group_m, tiles_m);
+        const std::size_t tiles = static_cast<std::size_t>(tiles_m) * panels_b;
+        checked_int(static_cast<std::int64_t>(tiles), "tile count");
+        ctx.launch(k, Range(tiles, 1, batch), Range(p.wg, 1, 1), Ap, Bp, C, bias_t, pre_t, M, N, K,
+                   lda, ldc, a_stride, b_stride, stride_c, desc.alpha, desc.beta, flags, group_m);
     }
 }
 

@@ -30,12 +30,18 @@ struct GemmDesc {
 struct GemmParams {
     int tiled = 0; // (-D GEMM_TILED) 0: register-blocked gemm_reg (CPUs); 1: gemm_tiled (GPUs)
     // gemm_reg: each work-item owns an mr x (vw*nv) tile of C in float vectors.
-    int mr = 12;            // (-D GEMM_MR) rows of the register tile
-    int vw = 16;            // (-D GEMM_VW) vector width along N: 4, 8 or 16
-    int nv = 2;             // (-D GEMM_NV) vectors per tile row
-    int ku = 1;             // (-D GEMM_KU) unroll factor of the K loop
-    int wg_m = 1, wg_n = 1; // work-items per work-group along M and N (PoCL runs a group as a loop)
-    int pack_a = 0;         // 1: pack row-major A too (transposed A is always packed)
+    int mr = 12; // (-D GEMM_MR) rows of the register tile
+    int vw = 16; // (-D GEMM_VW) vector width along N: 4, 8 or 16
+    int nv = 2;  // (-D GEMM_NV) vectors per tile row
+    int wg = 1;  // tiles per work-group (consecutive in tile order; PoCL runs a group as a loop)
+    // Tile order: groups of group_m row tiles, row tile fastest inside a group (see gemm.cl);
+    // 0 = as many as make group_m * mr rows of A fill half of l2_kib.
+    int group_m = 0;
+    int l2_kib = 1024;
+    int pack_a = 0; // 1: pack row-major A too (transposed A is always packed)
+    // Transposing packs (B^T, and row-major A when packed) by 16 x 16 register blocks instead of
+    // element copies; needs panel widths that are multiples of 16 (others use element copies).
+    int pack_t16 = 1;
     // gemm_tiled: a work-group computes mwg x nwg of C from kwg-deep local-memory slices with
     // mdimc x ndimc work-items.
     int mwg = 64;   // (-D GEMM_MWG)

@@ -256,6 +256,30 @@ TEST_P(GemmTransposes, PackedARegisterKernelAllFeatures) {
     check_gemm(d, true, &p);
 }
 
+// Tile orders other than the default: row-tile groups with a partial last group, several tiles
+// per work-group (the last group partly past the end), and element-copy packing.
+TEST_P(GemmTransposes, RegisterKernelTileOrders) {
+    const auto [ta, tb] = GetParam();
+    GemmDesc d = desc(61, 99, 40, ta, tb); // 6 row tiles of 12, 4 column tiles of 32 (AVX-512)
+    d.epilogue = GemmEpilogue::bias;
+    GemmParams p = ops::gemm_default_params(test::context().device());
+    p.tiled = 0;
+    for (const int group_m : {1, 4}) {
+        p.group_m = group_m;
+        p.wg = group_m == 1 ? 1 : 5; // 24 tiles: the fifth work-group is partly empty
+        p.pack_t16 = group_m == 1 ? 1 : 0;
+        check_gemm(d, false, &p);
+    }
+}
+
+TEST_P(GemmTransposes, TiledKernelElementCopyPacking) {
+    const auto [ta, tb] = GetParam();
+    GemmDesc d = desc(70, 41, 35, ta, tb);
+    GemmParams p = tiled_params();
+    p.pack_t16 = 0;
+    check_gemm(d, false, &p);
+}
+
 std::string transpose_name(const ::testing::TestParamInfo<GemmTransposes::ParamType>& info) {
     return std::string(std::get<0>(info.param) ? "T" : "N") + (std::get<1>(info.param) ? "T" : "N");
 }
