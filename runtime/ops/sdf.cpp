@@ -1,0 +1,302 @@
+// Launchers for kernels/sdf.cl: argument checks, the compile-time configuration of a decoder
+// shape on a device, chunked backward and slabbed grid evaluation.
+#include "runtime/ops/sdf.hpp"
+
+#include "runtime/tunables.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <string>
+
+namespace gcray::ops {
+namespace {
+
+// A decoder shape resolved against the device tunables: what the kernels are compiled with.
+struct Config {
+    int C = 0, Cf = 0, H = 0, L = 0, concat = 0;
+    int vw = 1, pb = 1, kb = 4, jv = 1, local_params = 0;
+    int kpad = 0;            // Cf rounded up to whole vectors
+    std::size_t nparams = 0; // parameter count
+    SdfTunables tun;
+};
+
+int largest_pow2_divisor_upto(int n, int cap) {
+    int v = 1;
+    while (v * 2 <= cap && n % (v * 2) == 0)
+        v *= 2;
+    return v;
+}
+
+std::string str(const char* op) {
+    return std::string(op) + ": ";
+}
+
+Config resolve(Context& ctx, const SdfDesc& d, const SdfTunables* t, const char* op) {
+    sdf_check_desc(d, op);
+    Config c;
+    c.tun = t ? *t : sdf_default_tunables(ctx.device());
+    const SdfTunables& u = c.tun;
+    if (u.vector_width < 1 || u.points_per_item < 1 || u.points_per_item > 8 || u.grad_rows < 1 ||
+        u.grad_rows > 8 || u.grad_vectors < 1 || u.work_group < 1 || u.grad_work_group < 1 ||
+        u.chunk < 1 || u.segments < 1 || u.grid_slab < 1)
+        throw InvalidArgument(str(op) + "tunables out of range");
+    c.C = d.plane.channels;
+    c.concat = d.plane.reduce == TriplaneReduce::concat ? 1 : 0;
+    c.Cf = sdf_feature_width(d);
+    c.H = d.hidden;
+    c.L = d.layers;
+    c.vw = largest_pow2_divisor_upto(c.H, std::min(u.vector_width, 16));
+    // Register pressure grows with PB * H; keep a work-item's hidden state near 256 floats.
+    c.pb = std::max(1, std::min(u.points_per_item, 256 / c.H));
+    c.kb = u.grad_rows;
+    c.jv = largest_pow2_divisor_upto(c.H / c.vw, u.grad_vectors);
+    c.kpad = (c.Cf + c.vw - 1) / c.vw * c.vw;
+    c.nparams = sdf_param_count(d);
+    const DeviceInfo& dev = ctx.device();
+    c.local_params = u.local_params && c.nparams * sizeof(float) + 1024 <= dev.local_mem_bytes;
+    return c;
+}
+
+const Kernel& kernel(Context& ctx, const Config& c, const char* name) {
+    Defines defs;
+    defs.set("SDF_C", c.C)
+        .set("SDF_CONCAT", c.concat)
+        .set("SDF_H", c.H)
+        .set("SDF_L", c.L)
+        .set("SDF_VW", c.vw)
+        .set("SDF_PB", c.pb)
+        .set("SDF_LOCAL_PARAMS", c.local_params)
+        .set("SDF_KB", c.kb)
+        .set("SDF_JV", c.jv);
+    return ctx.kernel("sdf", name, defs.list());
+}
+
+std::size_t local_size(const Kernel& k, int wanted) {
+    return std::max<std::size_t>(
+        1, std::min<std::size_t>(static_cast<std::size_t>(wanted), k.max_work_group_size));
+}
+
+std::size_t plane_elements(const SdfDesc& d) {
+    const std::size_t R = static_cast<std::size_t>(d.plane.resolution);
+    return 3 * R * R * static_cast<std::size_t>(d.plane.channels);
+}
+
+void check_points(const SdfDesc& d, int P, const char* op) {
+    if (P < 0)
+        throw InvalidArgument(str(op) + "negative point count " + std::to_string(P));
+    const long long widest = std::max(3, sdf_feature_width(d));
+    if (static_cast<long long>(P) * widest > INT_MAX)
+        throw InvalidArgument(str(op) + std::to_string(P) +
+                              " points exceed the 32-bit index range of the kernels");
+}
+
+float coord_scale(const SdfDesc& d) {
+    return static_cast<float>(d.plane.resolution - 1) / (2.f * d.plane.bound);
+}
+float coord_offset(const SdfDesc& d) {
+    return static_cast<float>(d.plane.resolution - 1) / 2.f;
+}
+
+// A scratch tensor of at least n elements, reallocated only when too small.
+void ensure(Context& ctx, Tensor& t, std::size_t n, const char* name) {
+    if (!t || t.numel() < n)
+        t = ctx.tensor({static_cast<std::int64_t>(std::max<std::size_t>(n, 1))}, DType::f32, name);
+}
+
+} // namespace
+
+int sdf_feature_width(const SdfDesc& d) {
+    return d.plane.reduce == TriplaneReduce::concat ? 3 * d.plane.channels : d.plane.channels;
+}
+
+std::size_t sdf_param_count(const SdfDesc& d) {
+    const std::size_t H = static_cast<std::size_t>(d.hidden);
+    const std::size_t Cf = static_cast<std::size_t>(sdf_feature_width(d));
+    return (Cf + 1) * H + static_cast<std::size_t>(d.layers - 1) * (H + 1) * H + H + 1;
+}
+
+std::vector<SdfLayerOffsets> sdf_param_layout(const SdfDesc& d) {
+    std::vector<SdfLayerOffsets> layers;
+    std::size_t at = 0;
+    int in = sdf_feature_width(d);
+    for (int l = 0; l <= d.layers; ++l) {
+        SdfLayerOffsets o;
+        o.in = in;
+        o.out = l == d.layers ? 1 : d.hidden;
+        o.weight = at;
+        o.bias = at + static_cast<std::size_t>(o.in) * o.out;
+        at = o.bias + static_cast<std::size_t>(o.out);
+        layers.push_back(o);
+        in = d.hidden;
+    }
+    return layers;
+}
+
+void sdf_check_desc(const SdfDesc& d, const char* op) {
+    const TriplaneDesc& p = d.plane;
+    if (p.channels < 1 || p.channels > kSdfMaxChannels)
+        throw InvalidArgument(str(op) + "channels " + std::to_string(p.channels) + " not in [1, " +
+                              std::to_string(kSdfMaxChannels) + "]");
+    if (p.resolution < 2 ||
+        3.0 * p.resolution * p.resolution * p.channels > static_cast<double>(INT_MAX))
+        throw InvalidArgument(str(op) + "resolution " + std::to_string(p.resolution) +
+                              " must be >= 2 and keep 3 R^2 C in the 32-bit index range");
+    if (!(p.bound > 0.f) || !(p.bound < 3.4e38f))
+        throw InvalidArgument(str(op) + "bound must be positive and finite, got " +
+                              std::to_string(p.bound));
+    if (d.hidden < 1 || d.hidden > kSdfMaxHidden)
+        throw InvalidArgument(str(op) + "unsupported hidden width " + std::to_string(d.hidden) +
+                              " (supported: 1.." + std::to_string(kSdfMaxHidden) + ")");
+    if (d.layers < 1 || d.layers > kSdfMaxLayers)
+        throw InvalidArgument(str(op) + "unsupported hidden layer count " +
+                              std::to_string(d.layers) + " (supported: 1.." +
+                              std::to_string(kSdfMaxLayers) + ")");
+    if (!(d.beta > 0.f) || !(d.beta < 3.4e38f))
+        throw InvalidArgument(str(op) + "softplus beta must be positive and finite, got " +
+                              std::to_string(d.beta));
+}
+
+SdfTunables sdf_default_tunables(const DeviceInfo& device) {
+    SdfTunables cpu; // PoCL and other CPU drivers: float vectors along H, 4 points per item
+    SdfTunables gpu;
+    gpu.vector_width = 4;
+    gpu.points_per_item = 1;
+    gpu.local_params = 1;
+    gpu.grad_vectors = 1;
+    gpu.work_group = 64;
+    gpu.grad_work_group = 64;
+    gpu.chunk = 65536;
+    gpu.segments = 32;
+    const SdfTunables& fallback = device.is_gpu() ? gpu : cpu;
+    return lookup_defaults<SdfTunables>(device,
+                                        {{"pocl", "", "", cpu},
+                                         {"nvidia", "", "", gpu},
+                                         {"amd", "", "", gpu},
+                                         {"intel", "", "", device.is_gpu() ? gpu : cpu}},
+                                        fallback);
+}
+
+void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params,
+                 const Tensor& points, int P, const Tensor& sdf, const Tensor* features,
+                 const SdfTunables* tunables) {
+    const char* op = "sdf_forward";
+    const Config c = resolve(ctx, d, tunables, op);
+    check_points(d, P, op);
+    require_elements(planes, plane_elements(d), DType::f32, op, "planes");
+    require_elements(params, c.nparams, DType::f32, op, "params");
+    require_elements(points, static_cast<std::size_t>(P) * 3, DType::f32, op, "points");
+    require_elements(sdf, static_cast<std::size_t>(P), DType::f32, op, "sdf");
+    if (features)
+        require_elements(*features, static_cast<std::size_t>(P) * c.Cf, DType::f32, op, "features");
+    if (P == 0)
+        return;
+    const Kernel& k = kernel(ctx, c, "sdf_forward");
+    const std::size_t items = (static_cast<std::size_t>(P) + c.pb - 1) / c.pb;
+    ctx.launch(k, Range(items), Range(local_size(k, c.tun.work_group)), planes, params, points, sdf,
+               features ? *features : sdf, P, d.plane.resolution, coord_scale(d), coord_offset(d),
+               d.beta, features ? 1 : 0);
+}
+
+void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params, int G,
+              const Tensor& grid, const SdfTunables* tunables) {
+    const char* op = "sdf_grid";
+    const Config c = resolve(ctx, d, tunables, op);
+    if (G < 2 || G > kSdfMaxGrid)
+        throw InvalidArgument(str(op) + "grid size " + std::to_string(G) + " not in [2, " +
+                              std::to_string(kSdfMaxGrid) + "]");
+    const long long total = static_cast<long long>(G) * G * G;
+    require_elements(planes, plane_elements(d), DType::f32, op, "planes");
+    require_elements(params, c.nparams, DType::f32, op, "params");
+    require_elements(grid, static_cast<std::size_t>(total), DType::f32, op, "grid");
+    const Kernel& k = kernel(ctx, c, "sdf_grid");
+    const std::size_t local = local_size(k, c.tun.work_group);
+    const float step = 2.f * d.plane.bound / static_cast<float>(G - 1);
+    for (long long first = 0; first < total; first += c.tun.grid_slab) {
+        const int count = static_cast<int>(std::min<long long>(c.tun.grid_slab, total - first));
+        const std::size_t items = (static_cast<std::size_t>(count) + c.pb - 1) / c.pb;
+        ctx.launch(k, Range(items), Range(local), planes, params, grid, G, static_cast<int>(first),
+                   count, d.plane.resolution, coord_scale(d), coord_offset(d), d.plane.bound, step,
+                   d.beta);
+    }
+}
+
+void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params,
+                  const Tensor& points, int P, const Tensor& d_sdf, const Tensor* d_features,
+                  const Tensor& d_params, const Tensor* d_points, const Tensor* d_planes,
+                  SdfWorkspace& ws, const SdfTunables* tunables) {
+    const char* op = "sdf_backward";
+    const Config c = resolve(ctx, d, tunables, op);
+    check_points(d, P, op);
+    const std::size_t nP = static_cast<std::size_t>(P);
+    require_elements(planes, plane_elements(d), DType::f32, op, "planes");
+    require_elements(params, c.nparams, DType::f32, op, "params");
+    require_elements(points, nP * 3, DType::f32, op, "points");
+    require_elements(d_sdf, nP, DType::f32, op, "d_sdf");
+    if (d_features)
+        require_elements(*d_features, nP * c.Cf, DType::f32, op, "d_features");
+    require_elements(d_params, c.nparams, DType::f32, op, "d_params");
+    if (d_points)
+        require_elements(*d_points, nP * 3, DType::f32, op, "d_points");
+    if (d_planes)
+        require_elements(*d_planes, plane_elements(d), DType::f32, op, "d_planes");
+    if (P == 0)
+        return;
+
+    const int H = c.H, L = c.L, Cf = c.Cf;
+    const int np = std::min(c.tun.chunk, P); // workspace rows per chunk
+    const long long row = Cf + 2LL * L * H;
+    if (static_cast<long long>(np) * row > INT_MAX)
+        throw InvalidArgument(str(op) + "chunk of " + std::to_string(np) +
+                              " points exceeds the 32-bit workspace index range");
+    const int S = c.tun.segments;
+    ensure(ctx, ws.saved, static_cast<std::size_t>(np) * static_cast<std::size_t>(row),
+           "sdf_saved");
+    ensure(ctx, ws.partial, static_cast<std::size_t>(S) * c.nparams, "sdf_partial");
+    const std::size_t wt_elems =
+        static_cast<std::size_t>(H) * c.kpad + static_cast<std::size_t>(L - 1) * H * H;
+    ensure(ctx, ws.weights_t, wt_elems, "sdf_weights_t");
+    ensure(ctx, ws.d_features, nP * Cf, "sdf_d_features");
+
+    const Kernel& k_t = kernel(ctx, c, "sdf_transpose_weights");
+    const Kernel& k_pts = kernel(ctx, c, "sdf_backward_points");
+    const Kernel& k_dw = kernel(ctx, c, "sdf_weight_grad");
+    const Kernel& k_dwo = kernel(ctx, c, "sdf_weight_grad_out");
+    const Kernel& k_red = kernel(ctx, c, "sdf_reduce_partials");
+    const std::size_t wg = local_size(k_pts, c.tun.work_group);
+    const std::size_t gwg = local_size(k_dw, c.tun.grad_work_group);
+    const std::size_t gwgo = local_size(k_dwo, c.tun.grad_work_group);
+    const std::size_t rwg = local_size(k_red, 64);
+
+    ctx.launch(k_t, Range(wt_elems), Range(local_size(k_t, 64)), params, ws.weights_t);
+    const float scale = coord_scale(d), offset = coord_offset(d);
+    const int col_blocks = H / c.vw / c.jv;
+    for (int p0 = 0; p0 < P; p0 += np) {
+        const int n = std::min(np, P - p0);
+        const std::size_t items = (static_cast<std::size_t>(n) + c.pb - 1) / c.pb;
+        ctx.launch(k_pts, Range(items), Range(wg), planes, params, ws.weights_t, points, d_sdf,
+                   d_features ? *d_features : d_sdf, ws.saved, ws.d_features,
+                   d_points ? *d_points : d_sdf, p0, n, np, d.plane.resolution, scale, offset,
+                   d.beta, d_features ? 1 : 0, d_points ? 1 : 0);
+        const int segs = std::min(S, n);
+        const int seg_len = (n + segs - 1) / segs;
+        const std::vector<SdfLayerOffsets> layout = sdf_param_layout(d);
+        for (int l = 0; l < L; ++l) {
+            const int K = l == 0 ? Cf : H;
+            const int a_off = l == 0 ? 0 : np * Cf + (l - 1) * np * H;
+            const int dz_off = np * Cf + L * np * H + l * np * H;
+            const std::size_t row_blocks = static_cast<std::size_t>((K + c.kb) / c.kb);
+            ctx.launch(k_dw, Range(row_blocks * col_blocks, static_cast<std::size_t>(segs)),
+                       Range(gwg, 1), ws.saved, ws.partial, a_off, dz_off, K, n, seg_len,
+                       static_cast<int>(layout[l].weight));
+        }
+        ctx.launch(k_dwo, Range(static_cast<std::size_t>(H / c.vw + 1), segs), Range(gwgo, 1),
+                   ws.saved, d_sdf, ws.partial, np * Cf + (L - 1) * np * H, p0, n, seg_len);
+        ctx.launch(k_red, Range(c.nparams), Range(rwg), d_params, ws.partial, segs);
+    }
+    if (d_planes) {
+        const Tensor dfeat = ws.d_features.prefix({static_cast<std::int64_t>(P), Cf});
+        triplane_backward(ctx, d.plane, planes, points, P, dfeat, *d_planes, nullptr, ws.triplane);
+    }
+}
+
+} // namespace gcray::ops

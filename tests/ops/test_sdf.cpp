@@ -1,0 +1,761 @@
+// The fused triplane-lookup + MLP SDF decoder against a double-precision host reference: forward
+// (sdf and features) over odd shapes, both reduce modes, H 64 and 24, 2 and 3 hidden layers, with
+// points inside and outside the cube; the grid mode on odd lattices; the backward (d_params,
+// d_points, d_planes, the feature gradient) against central finite differences of
+// L = sum(w * sdf) + sum(v * features) and against the analytic host backward over several
+// chunks and segments; += / = semantics; bit-identical repeats; sentinel guards; argument errors.
+#include "runtime/ops/sdf.hpp"
+#include "runtime/ops/triplane.hpp"
+#include "tests/support/test_context.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <ostream>
+#include <string>
+#include <vector>
+
+using namespace gcray;
+using ops::SdfDesc;
+using ops::TriplaneReduce;
+
+namespace {
+
+// ---- Host reference (double) ----
+
+constexpr int kPlaneAxes[3][2] = {{0, 1}, {0, 2}, {1, 2}}; // (a, b) of xy, xz, yz
+
+struct Axis {
+    int i0;
+    double f, du;
+};
+
+struct HostSdf {
+    SdfDesc d;
+    std::vector<double> planes, params;
+
+    int Cf() const { return ops::sdf_feature_width(d); }
+
+    Axis axis(double a) const {
+        const double last = d.plane.resolution - 1;
+        const double u = (a / d.plane.bound + 1.0) / 2.0 * last;
+        const double uc = std::clamp(u, 0.0, last);
+        const int i0 = std::min(static_cast<int>(std::floor(uc)), d.plane.resolution - 2);
+        return {i0, uc - i0, (u >= 0 && u <= last) ? last / (2.0 * d.plane.bound) : 0.0};
+    }
+    // Offset of texel (row b, col a) of plane k, and the 4 corner offsets/weights.
+    void corners(int k, const double* pt, std::size_t* off, double* w, Axis* A, Axis* B) const {
+        const std::size_t R = d.plane.resolution, C = d.plane.channels;
+        *A = axis(pt[kPlaneAxes[k][0]]);
+        *B = axis(pt[kPlaneAxes[k][1]]);
+        const std::size_t base = ((k * R + B->i0) * R + A->i0) * C;
+        off[0] = base, off[1] = base + C, off[2] = base + R * C, off[3] = base + R * C + C;
+        w[0] = (1 - A->f) * (1 - B->f), w[1] = A->f * (1 - B->f);
+        w[2] = (1 - A->f) * B->f, w[3] = A->f * B->f;
+    }
+    std::vector<double> lookup(const double* pt) const {
+        const int C = d.plane.channels;
+        const bool concat = d.plane.reduce == TriplaneReduce::concat;
+        std::vector<double> f(Cf(), 0.0);
+        for (int k = 0; k < 3; ++k) {
+            std::size_t off[4];
+            double w[4];
+            Axis A, B;
+            corners(k, pt, off, w, &A, &B);
+            for (int c = 0; c < C; ++c)
+                for (int q = 0; q < 4; ++q)
+                    f[(concat ? k * C : 0) + c] += w[q] * planes[off[q] + c];
+        }
+        return f;
+    }
+    static double softplus(double z, double beta) {
+        return std::max(z, 0.0) + std::log1p(std::exp(-beta * std::fabs(z))) / beta;
+    }
+    static double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
+
+    // Forward of one point; acts[l] = input of layer l (acts[0] = features), zs[l] =
+    // pre-activation.
+    double forward(const double* pt, std::vector<std::vector<double>>* acts = nullptr,
+                   std::vector<std::vector<double>>* zs = nullptr) const {
+        const auto layout = ops::sdf_param_layout(d);
+        std::vector<double> a = lookup(pt);
+        if (acts)
+            acts->assign(1, a);
+        if (zs)
+            zs->clear();
+        for (int l = 0; l < d.layers; ++l) {
+            const auto& o = layout[l];
+            std::vector<double> z(o.out), next(o.out);
+            for (int j = 0; j < o.out; ++j) {
+                double s = params[o.bias + j];
+                for (int k = 0; k < o.in; ++k)
+                    s += a[k] * params[o.weight + static_cast<std::size_t>(k) * o.out + j];
+                z[j] = s;
+                next[j] = softplus(s, d.beta);
+            }
+            if (zs)
+                zs->push_back(z);
+            if (acts)
+                acts->push_back(next);
+            a = next;
+        }
+        const auto& o = layout[d.layers];
+        double s = params[o.bias];
+        for (int k = 0; k < o.in; ++k)
+            s += a[k] * params[o.weight + k];
+        return s;
+    }
+
+    // Analytic backward of one point: accumulates dparams/dplanes, returns d_feature in dfeat
+    // (ds from the sdf, plus dfeat_in) and the point gradient in dpt.
+    void backward(const double* pt, double ds, const double* dfeat_in, std::vector<double>& dparams,
+                  std::vector<double>& dplanes, std::vector<double>& dfeat, double* dpt) const {
+        const auto layout = ops::sdf_param_layout(d);
+        std::vector<std::vector<double>> acts, zs;
+        forward(pt, &acts, &zs);
+        const auto& out = layout[d.layers];
+        std::vector<double> da(out.in);
+        for (int k = 0; k < out.in; ++k) {
+            dparams[out.weight + k] += acts[d.layers][k] * ds;
+            da[k] = params[out.weight + k] * ds;
+        }
+        dparams[out.bias] += ds;
+        for (int l = d.layers - 1; l >= 0; --l) {
+            const auto& o = layout[l];
+            std::vector<double> dz(o.out), prev(o.in, 0.0);
+            for (int j = 0; j < o.out; ++j)
+                dz[j] = da[j] * sigmoid(d.beta * zs[l][j]);
+            for (int k = 0; k < o.in; ++k)
+                for (int j = 0; j < o.out; ++j) {
+                    const std::size_t w = o.weight + static_cast<std::size_t>(k) * o.out + j;
+                    dparams[w] += acts[l][k] * dz[j];
+                    prev[k] += params[w] * dz[j];
+                }
+            for (int j = 0; j < o.out; ++j)
+                dparams[o.bias + j] += dz[j];
+            da = prev;
+        }
+        dfeat = da;
+        if (dfeat_in)
+            for (int c = 0; c < Cf(); ++c)
+                dfeat[c] += dfeat_in[c];
+        const int C = d.plane.channels;
+        const bool concat = d.plane.reduce == TriplaneReduce::concat;
+        dpt[0] = dpt[1] = dpt[2] = 0;
+        for (int k = 0; k < 3; ++k) {
+            std::size_t off[4];
+            double w[4];
+            Axis A, B;
+            corners(k, pt, off, w, &A, &B);
+            const double* g = dfeat.data() + (concat ? k * C : 0);
+            double ga = 0, gb = 0;
+            for (int c = 0; c < C; ++c) {
+                for (int q = 0; q < 4; ++q)
+                    dplanes[off[q] + c] += w[q] * g[c];
+                const double t00 = planes[off[0] + c], t01 = planes[off[1] + c];
+                const double t10 = planes[off[2] + c], t11 = planes[off[3] + c];
+                ga += g[c] * ((1 - B.f) * (t01 - t00) + B.f * (t11 - t10));
+                gb += g[c] * ((1 - A.f) * (t10 - t00) + A.f * (t11 - t01));
+            }
+            dpt[kPlaneAxes[k][0]] += ga * A.du;
+            dpt[kPlaneAxes[k][1]] += gb * B.du;
+        }
+    }
+};
+
+std::vector<double> to_double(const std::vector<float>& v) {
+    return {v.begin(), v.end()};
+}
+
+// ---- Problems ----
+
+struct Shape {
+    int P, C, R;
+    TriplaneReduce reduce;
+    int H, L;
+    float bound;
+};
+
+std::string name_of(const Shape& s) {
+    return "P" + std::to_string(s.P) + "_C" + std::to_string(s.C) + "_R" + std::to_string(s.R) +
+           (s.reduce == TriplaneReduce::concat ? "_concat" : "_sum") + "_H" + std::to_string(s.H) +
+           "_L" + std::to_string(s.L);
+}
+
+void PrintTo(const Shape& s, std::ostream* os) {
+    *os << name_of(s);
+}
+
+SdfDesc desc_of(const Shape& s) {
+    SdfDesc d;
+    d.plane.channels = s.C;
+    d.plane.resolution = s.R;
+    d.plane.bound = s.bound;
+    d.plane.reduce = s.reduce;
+    d.hidden = s.H;
+    d.layers = s.L;
+    d.beta = 100.f;
+    return d;
+}
+
+// Host data of a problem: planes, parameters (fan-in scaled), points (some outside the cube).
+struct Problem {
+    SdfDesc d;
+    int P = 0;
+    std::vector<float> planes, params, points;
+};
+
+Problem make_problem(const Shape& s, std::uint32_t seed) {
+    Problem pr;
+    pr.d = desc_of(s);
+    pr.P = s.P;
+    const std::size_t R = s.R;
+    pr.planes = test::random_floats(3 * R * R * s.C, seed, -1.f, 1.f);
+    pr.params = test::random_floats(ops::sdf_param_count(pr.d), seed + 1, -1.f, 1.f);
+    for (const auto& o : ops::sdf_param_layout(pr.d)) {
+        const float scale = 1.7f / std::sqrt(static_cast<float>(o.in));
+        for (std::size_t i = o.weight; i < o.bias; ++i)
+            pr.params[i] *= scale;
+        for (int j = 0; j < o.out; ++j)
+            pr.params[o.bias + j] *= 0.2f;
+    }
+    pr.points = test::random_floats(3 * static_cast<std::size_t>(s.P), seed + 2, -1.15f * s.bound,
+                                    1.15f * s.bound);
+    return pr;
+}
+
+HostSdf host_of(const Problem& pr) {
+    return {pr.d, to_double(pr.planes), to_double(pr.params)};
+}
+
+struct Device {
+    Tensor planes, params, points;
+};
+
+Device upload(Context& ctx, const Problem& pr) {
+    return {test::upload(ctx, pr.planes), test::upload(ctx, pr.params),
+            test::upload(ctx, pr.points)};
+}
+
+// Reference sdf and features of every point.
+void host_forward(const Problem& pr, std::vector<double>& sdf, std::vector<double>& feat) {
+    const HostSdf h = host_of(pr);
+    const int Cf = h.Cf();
+    sdf.assign(pr.P, 0);
+    feat.assign(static_cast<std::size_t>(pr.P) * Cf, 0);
+    for (int p = 0; p < pr.P; ++p) {
+        const double pt[3] = {pr.points[3 * p], pr.points[3 * p + 1], pr.points[3 * p + 2]};
+        sdf[p] = h.forward(pt);
+        const std::vector<double> f = h.lookup(pt);
+        std::copy(f.begin(), f.end(), feat.begin() + static_cast<std::ptrdiff_t>(p) * Cf);
+    }
+}
+
+// ---- Forward ----
+
+class SdfForward : public ::testing::TestWithParam<Shape> {};
+
+TEST_P(SdfForward, MatchesHostReference) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem(GetParam(), 101);
+    const Device dev = upload(ctx, pr);
+    const int Cf = ops::sdf_feature_width(pr.d);
+    test::Guarded sdf = test::guarded(ctx, pr.P);
+    test::Guarded feat = test::guarded(ctx, static_cast<std::size_t>(pr.P) * Cf);
+    test::upload_guarded(ctx, sdf, {});
+    test::upload_guarded(ctx, feat, {});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view, &feat.view);
+    std::vector<double> ref_sdf, ref_feat;
+    host_forward(pr, ref_sdf, ref_feat);
+    const std::vector<float> got_sdf = test::download_guarded(ctx, sdf);
+    const std::vector<float> got_feat = test::download_guarded(ctx, feat);
+    EXPECT_TRUE(test::all_close(got_sdf, ref_sdf, 5e-6, 2e-5));
+    EXPECT_TRUE(test::all_close(got_feat, ref_feat, 1e-5, 1e-5));
+
+    // Without the features output the sdf is the same, bit for bit.
+    test::upload_guarded(ctx, sdf, {});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view);
+    EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, sdf), got_sdf));
+
+    // The inline lookup agrees with the triplane op's.
+    Tensor tri = ctx.tensor({pr.P, Cf});
+    ops::triplane_forward(ctx, pr.d.plane, dev.planes, dev.points, pr.P, tri);
+    EXPECT_TRUE(test::all_close(test::download(ctx, tri), to_double(got_feat), 1e-6, 1e-6));
+}
+
+const Shape kShapes[] = {
+    {1, 3, 8, TriplaneReduce::sum, 64, 2, 1.f},
+    {13, 3, 33, TriplaneReduce::concat, 24, 3, 1.5f},
+    {1000, 16, 33, TriplaneReduce::sum, 64, 2, 1.f},
+    {4099, 16, 8, TriplaneReduce::concat, 64, 3, 1.f},
+    {4099, 32, 33, TriplaneReduce::sum, 64, 3, 1.f},
+    {1000, 32, 8, TriplaneReduce::concat, 24, 2, 0.75f},
+};
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SdfForward, ::testing::ValuesIn(kShapes),
+                         [](const auto& pi) { return name_of(pi.param); });
+
+// ---- Grid mode ----
+
+class SdfGrid : public ::testing::TestWithParam<std::tuple<Shape, int>> {};
+
+TEST_P(SdfGrid, MatchesHostReference) {
+    Context& ctx = test::context();
+    const Shape shape = std::get<0>(GetParam());
+    const int G = std::get<1>(GetParam());
+    const Problem pr = make_problem(shape, 202);
+    const Device dev = upload(ctx, pr);
+    const std::size_t n = static_cast<std::size_t>(G) * G * G;
+    test::Guarded grid = test::guarded(ctx, n);
+    test::upload_guarded(ctx, grid, {});
+    ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
+    tun.grid_slab = 101; // several slabs that do not align with rows or planes of the lattice
+    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, grid.view, &tun);
+    const std::vector<float> got = test::download_guarded(ctx, grid);
+
+    // The lattice coordinates as the kernel rounds them: one fma from -B in float.
+    const HostSdf h = host_of(pr);
+    const float B = pr.d.plane.bound;
+    const float step = 2.f * B / static_cast<float>(G - 1);
+    std::vector<double> ref(n);
+    for (int z = 0; z < G; ++z)
+        for (int y = 0; y < G; ++y)
+            for (int x = 0; x < G; ++x) {
+                const double pt[3] = {std::fma(static_cast<float>(x), step, -B),
+                                      std::fma(static_cast<float>(y), step, -B),
+                                      std::fma(static_cast<float>(z), step, -B)};
+                ref[(static_cast<std::size_t>(z) * G + y) * G + x] = h.forward(pt);
+            }
+    EXPECT_TRUE(test::all_close(got, ref, 5e-6, 2e-5));
+    // The lattice's corners are the cube's corners.
+    EXPECT_NEAR(std::fma(static_cast<float>(G - 1), step, -B), B, 1e-6 * B);
+
+    // Grid mode agrees with the point mode on the same coordinates.
+    std::vector<float> pts(3 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+        pts[3 * i + 0] = std::fma(static_cast<float>(i % G), step, -B);
+        pts[3 * i + 1] = std::fma(static_cast<float>((i / G) % G), step, -B);
+        pts[3 * i + 2] = std::fma(static_cast<float>(i / (G * G)), step, -B);
+    }
+    Tensor tp = test::upload(ctx, pts), ts = ctx.tensor({static_cast<std::int64_t>(n)});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, tp, static_cast<int>(n), ts);
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, ts), got));
+}
+
+INSTANTIATE_TEST_SUITE_P(Lattices, SdfGrid,
+                         ::testing::Values(std::make_tuple(kShapes[2], 9),
+                                           std::make_tuple(kShapes[1], 17)),
+                         [](const auto& pi) {
+                             return name_of(std::get<0>(pi.param)) + "_G" +
+                                    std::to_string(std::get<1>(pi.param));
+                         });
+
+// ---- Backward ----
+
+struct Grads {
+    std::vector<float> d_params, d_points, d_planes, d_features;
+};
+
+// Runs the backward with d_sdf = w (and the features' upstream gradient v when given), into
+// zeroed d_params / d_planes and a garbage-filled d_points.
+Grads device_backward(Context& ctx, const Problem& pr, const Device& dev,
+                      const std::vector<float>& w, const std::vector<float>* v,
+                      const ops::SdfTunables* tun = nullptr) {
+    const int Cf = ops::sdf_feature_width(pr.d);
+    const std::size_t np = ops::sdf_param_count(pr.d);
+    test::Guarded dparams = test::guarded(ctx, np), dpoints = test::guarded(ctx, 3 * pr.P);
+    test::Guarded dplanes = test::guarded(ctx, pr.planes.size());
+    test::upload_guarded(ctx, dparams, std::vector<float>(np, 0.f));
+    test::upload_guarded(ctx, dplanes, std::vector<float>(pr.planes.size(), 0.f));
+    test::upload_guarded(ctx, dpoints, std::vector<float>(3 * pr.P, 12345.f));
+    Tensor tw = test::upload(ctx, w);
+    Tensor tv = v ? test::upload(ctx, *v) : Tensor();
+    ops::SdfWorkspace ws;
+    ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, v ? &tv : nullptr,
+                      dparams.view, &dpoints.view, &dplanes.view, ws, tun);
+    Grads g;
+    g.d_params = test::download_guarded(ctx, dparams);
+    g.d_points = test::download_guarded(ctx, dpoints);
+    g.d_planes = test::download_guarded(ctx, dplanes);
+    std::vector<float> all = test::download(ctx, ws.d_features);
+    g.d_features.assign(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(pr.P) * Cf);
+    return g;
+}
+
+// The analytic host backward of L = sum w sdf + sum v features.
+struct RefGrads {
+    std::vector<double> d_params, d_points, d_planes, d_features;
+};
+
+RefGrads host_backward(const Problem& pr, const std::vector<float>& w,
+                       const std::vector<float>* v) {
+    const HostSdf h = host_of(pr);
+    const int Cf = h.Cf();
+    RefGrads r;
+    r.d_params.assign(pr.params.size(), 0);
+    r.d_planes.assign(pr.planes.size(), 0);
+    r.d_points.assign(3 * pr.P, 0);
+    r.d_features.assign(static_cast<std::size_t>(pr.P) * Cf, 0);
+    std::vector<double> df, vin(Cf);
+    for (int p = 0; p < pr.P; ++p) {
+        const double pt[3] = {pr.points[3 * p], pr.points[3 * p + 1], pr.points[3 * p + 2]};
+        if (v)
+            for (int c = 0; c < Cf; ++c)
+                vin[c] = (*v)[static_cast<std::size_t>(p) * Cf + c];
+        h.backward(pt, w[p], v ? vin.data() : nullptr, r.d_params, r.d_planes, df,
+                   &r.d_points[3 * p]);
+        std::copy(df.begin(), df.end(), r.d_features.begin() + static_cast<std::ptrdiff_t>(p) * Cf);
+    }
+    return r;
+}
+
+// L = sum_p w_p sdf_p + sum v . features on the host in double.
+double host_loss(const HostSdf& h, const std::vector<double>& pts, const std::vector<float>& w,
+                 const std::vector<float>* v) {
+    const int Cf = h.Cf();
+    double L = 0;
+    for (std::size_t p = 0; p < w.size(); ++p) {
+        L += w[p] * h.forward(&pts[3 * p]);
+        if (v) {
+            const std::vector<double> f = h.lookup(&pts[3 * p]);
+            for (int c = 0; c < Cf; ++c)
+                L += (*v)[p * Cf + c] * f[c];
+        }
+    }
+    return L;
+}
+
+// Central differences of host_loss wrt the entries `which` of x (params, planes or points).
+std::vector<double> finite_differences(HostSdf h, std::vector<double> pts,
+                                       const std::vector<float>& w, const std::vector<float>* v,
+                                       int target, const std::vector<std::size_t>& which,
+                                       double step) {
+    std::vector<double> out;
+    for (std::size_t i : which) {
+        double& x = target == 0 ? h.params[i] : target == 1 ? h.planes[i] : pts[i];
+        const double x0 = x;
+        x = x0 + step;
+        const double up = host_loss(h, pts, w, v);
+        x = x0 - step;
+        const double down = host_loss(h, pts, w, v);
+        x = x0;
+        out.push_back((up - down) / (2 * step));
+    }
+    return out;
+}
+
+std::vector<float> pick(const std::vector<float>& v, const std::vector<std::size_t>& which) {
+    std::vector<float> out;
+    for (std::size_t i : which)
+        out.push_back(v[i]);
+    return out;
+}
+
+std::vector<std::size_t> every(std::size_t n, std::size_t stride, std::size_t first = 0) {
+    std::vector<std::size_t> out;
+    for (std::size_t i = first; i < n; i += stride)
+        out.push_back(i);
+    return out;
+}
+
+class SdfBackwardFd : public ::testing::TestWithParam<Shape> {};
+
+// Device gradients against central differences (step 1e-6, in double on the host forward; the
+// truncation error is ~1e-10, the device's float error up to ~1e-6 here, hence the tolerance
+// atol 1e-5 + rtol 1e-4).
+TEST_P(SdfBackwardFd, MatchesFiniteDifferences) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem(GetParam(), 303);
+    const Device dev = upload(ctx, pr);
+    const int Cf = ops::sdf_feature_width(pr.d);
+    const std::vector<float> w = test::random_floats(pr.P, 304, -1.f, 1.f);
+    const std::vector<float> v = test::random_floats(static_cast<std::size_t>(pr.P) * Cf, 305);
+    const HostSdf h = host_of(pr);
+    const std::vector<double> pts = to_double(pr.points);
+    const double step = 1e-6, atol = 1e-5, rtol = 1e-4;
+
+    for (const std::vector<float>* vin : {static_cast<const std::vector<float>*>(nullptr), &v}) {
+        SCOPED_TRACE(vin ? "with d_features" : "d_sdf only");
+        const Grads g = device_backward(ctx, pr, dev, w, vin);
+        std::vector<std::size_t> params_at = every(pr.params.size(), 7, 3);
+        params_at.push_back(pr.params.size() - 1); // the output bias
+        EXPECT_TRUE(test::all_close(pick(g.d_params, params_at),
+                                    finite_differences(h, pts, w, vin, 0, params_at, step), atol,
+                                    rtol))
+            << "d_params";
+        const auto points_at = every(pts.size(), 1);
+        EXPECT_TRUE(test::all_close(
+            g.d_points, finite_differences(h, pts, w, vin, 2, points_at, step), atol, rtol))
+            << "d_points";
+        const auto planes_at = every(pr.planes.size(), 5, 1);
+        EXPECT_TRUE(test::all_close(pick(g.d_planes, planes_at),
+                                    finite_differences(h, pts, w, vin, 1, planes_at, step), atol,
+                                    rtol))
+            << "d_planes";
+        // The feature gradient against the host adjoint (itself checked against differences in
+        // SdfHostReference.BackwardMatchesFiniteDifferences).
+        const RefGrads r = host_backward(pr, w, vin);
+        EXPECT_TRUE(test::all_close(g.d_features, r.d_features, 2e-6, 2e-5)) << "d_features";
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackwardFd,
+                         ::testing::Values(Shape{13, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f},
+                                           Shape{13, 16, 8, TriplaneReduce::sum, 64, 2, 1.f}),
+                         [](const auto& pi) { return name_of(pi.param); });
+
+// The host's analytic backward is itself checked against differences, so that the larger
+// comparisons below rest on it.
+TEST(SdfHostReference, BackwardMatchesFiniteDifferences) {
+    const Problem pr = make_problem({5, 4, 8, TriplaneReduce::concat, 8, 2, 1.f}, 404);
+    const std::vector<float> w = test::random_floats(pr.P, 405);
+    const std::vector<float> v = test::random_floats(5 * 12, 406);
+    const RefGrads r = host_backward(pr, w, &v);
+    const HostSdf h = host_of(pr);
+    const std::vector<double> pts = to_double(pr.points);
+    const auto all_params = every(pr.params.size(), 1);
+    const auto all_planes = every(pr.planes.size(), 1);
+    const auto all_points = every(pts.size(), 1);
+    const auto fd_p = finite_differences(h, pts, w, &v, 0, all_params, 1e-6);
+    const auto fd_t = finite_differences(h, pts, w, &v, 1, all_planes, 1e-6);
+    const auto fd_x = finite_differences(h, pts, w, &v, 2, all_points, 1e-6);
+    for (std::size_t i = 0; i < fd_p.size(); ++i)
+        ASSERT_NEAR(r.d_params[i], fd_p[i], 1e-6 + 1e-5 * std::fabs(fd_p[i])) << "param " << i;
+    for (std::size_t i = 0; i < fd_t.size(); ++i)
+        ASSERT_NEAR(r.d_planes[i], fd_t[i], 1e-6 + 1e-5 * std::fabs(fd_t[i])) << "plane " << i;
+    for (std::size_t i = 0; i < fd_x.size(); ++i)
+        ASSERT_NEAR(r.d_points[i], fd_x[i], 1e-6 + 1e-5 * std::fabs(fd_x[i])) << "point " << i;
+}
+
+class SdfBackward : public ::testing::TestWithParam<Shape> {};
+
+// Bigger problems against the analytic host backward, with small chunks and several segments so
+// that the chunk loop, the partial sums and their reduction are all exercised.
+TEST_P(SdfBackward, MatchesHostBackward) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem(GetParam(), 505);
+    const Device dev = upload(ctx, pr);
+    const int Cf = ops::sdf_feature_width(pr.d);
+    const std::vector<float> w = test::random_floats(pr.P, 506);
+    const std::vector<float> v = test::random_floats(static_cast<std::size_t>(pr.P) * Cf, 507);
+    ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
+    tun.chunk = 1001;
+    tun.segments = 3;
+    const Grads g = device_backward(ctx, pr, dev, w, &v, &tun);
+    const RefGrads r = host_backward(pr, w, &v);
+    // d_params and d_planes sum many terms that partly cancel: their float error grows like
+    // sqrt(P) * |term| rather than with |sum|.
+    const double scale = std::sqrt(static_cast<double>(pr.P));
+    EXPECT_TRUE(test::all_close(g.d_params, r.d_params, 2e-6 * scale, 2e-5)) << "d_params";
+    EXPECT_TRUE(test::all_close(g.d_points, r.d_points, 3e-5, 1e-4)) << "d_points";
+    EXPECT_TRUE(test::all_close(g.d_planes, r.d_planes, 2e-6 * scale, 2e-5)) << "d_planes";
+    EXPECT_TRUE(test::all_close(g.d_features, r.d_features, 2e-6, 2e-5)) << "d_features";
+
+    // The default chunking gives the same gradients up to rounding, and repeats bit for bit.
+    const Grads a = device_backward(ctx, pr, dev, w, &v);
+    const Grads b = device_backward(ctx, pr, dev, w, &v);
+    EXPECT_TRUE(test::all_close(a.d_params, r.d_params, 2e-6 * scale, 2e-5));
+    EXPECT_TRUE(test::bit_identical(a.d_params, b.d_params));
+    EXPECT_TRUE(test::bit_identical(a.d_points, b.d_points));
+    EXPECT_TRUE(test::bit_identical(a.d_planes, b.d_planes));
+    EXPECT_TRUE(test::bit_identical(a.d_features, b.d_features));
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackward, ::testing::Values(kShapes[3], kShapes[4], kShapes[5]),
+                         [](const auto& pi) { return name_of(pi.param); });
+
+// ---- Semantics, determinism, tunables ----
+
+TEST(SdfSemantics, ParamsAndPlanesAccumulatePointsAssign) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem(kShapes[2], 606);
+    const Device dev = upload(ctx, pr);
+    const std::vector<float> w = test::random_floats(pr.P, 607);
+    const Grads g = device_backward(ctx, pr, dev, w, nullptr);
+
+    const std::size_t np = pr.params.size();
+    const std::vector<float> init_params = test::random_floats(np, 608);
+    const std::vector<float> init_planes = test::random_floats(pr.planes.size(), 609);
+    Tensor dparams = test::upload(ctx, init_params), dplanes = test::upload(ctx, init_planes);
+    Tensor dpoints = test::upload(ctx, test::random_floats(3 * pr.P, 610, 1e3f, 1e4f));
+    Tensor tw = test::upload(ctx, w);
+    ops::SdfWorkspace ws;
+    for (int call = 1; call <= 2; ++call) {
+        ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, nullptr, dparams,
+                          &dpoints, &dplanes, ws);
+        std::vector<double> want_params(np), want_planes(init_planes.size());
+        for (std::size_t i = 0; i < np; ++i)
+            want_params[i] = init_params[i] + call * static_cast<double>(g.d_params[i]);
+        for (std::size_t i = 0; i < init_planes.size(); ++i)
+            want_planes[i] = init_planes[i] + call * static_cast<double>(g.d_planes[i]);
+        EXPECT_TRUE(test::all_close(test::download(ctx, dparams), want_params, 1e-5, 1e-5));
+        EXPECT_TRUE(test::all_close(test::download(ctx, dplanes), want_planes, 1e-5, 1e-5));
+        EXPECT_TRUE(test::bit_identical(test::download(ctx, dpoints), g.d_points));
+    }
+    // Without d_points and d_planes only the parameters move.
+    ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, nullptr, dparams,
+                      nullptr, nullptr, ws);
+    std::vector<double> want(np);
+    for (std::size_t i = 0; i < np; ++i)
+        want[i] = init_params[i] + 3.0 * g.d_params[i];
+    EXPECT_TRUE(test::all_close(test::download(ctx, dparams), want, 2e-5, 1e-5));
+}
+
+TEST(SdfDeterminism, RepeatsAreBitIdentical) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem(kShapes[4], 707);
+    const Device dev = upload(ctx, pr);
+    Tensor s1 = ctx.tensor({pr.P}), s2 = ctx.tensor({pr.P});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, s1);
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, s2);
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, s1), test::download(ctx, s2)));
+    const int G = 9;
+    Tensor g1 = ctx.tensor({G, G, G}), g2 = ctx.tensor({G, G, G});
+    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, g1);
+    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, g2);
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, g1), test::download(ctx, g2)));
+    // (Backward repeats are checked in SdfBackward.MatchesHostBackward.)
+}
+
+// The GPU-style configuration (narrow vectors, one point per work-item, parameters staged in
+// local memory, wide work-groups, many segments) computes the same function on this device.
+TEST(SdfTunables, GpuStyleConfigurationMatchesHost) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem({777, 16, 33, TriplaneReduce::sum, 64, 2, 1.f}, 808);
+    const Device dev = upload(ctx, pr);
+    ops::SdfTunables tun;
+    tun.vector_width = 4;
+    tun.points_per_item = 1;
+    tun.local_params = 1;
+    tun.grad_vectors = 1;
+    tun.work_group = 64;
+    tun.grad_work_group = 16;
+    tun.chunk = 300;
+    tun.segments = 7;
+    test::Guarded sdf = test::guarded(ctx, pr.P);
+    test::upload_guarded(ctx, sdf, {});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view, nullptr, &tun);
+    std::vector<double> ref_sdf, ref_feat;
+    host_forward(pr, ref_sdf, ref_feat);
+    EXPECT_TRUE(test::all_close(test::download_guarded(ctx, sdf), ref_sdf, 5e-6, 2e-5));
+    const std::vector<float> w = test::random_floats(pr.P, 809);
+    const Grads g = device_backward(ctx, pr, dev, w, nullptr, &tun);
+    const RefGrads r = host_backward(pr, w, nullptr);
+    const double scale = std::sqrt(static_cast<double>(pr.P));
+    EXPECT_TRUE(test::all_close(g.d_params, r.d_params, 2e-6 * scale, 2e-5));
+    EXPECT_TRUE(test::all_close(g.d_points, r.d_points, 3e-5, 1e-4));
+    EXPECT_TRUE(test::all_close(g.d_planes, r.d_planes, 2e-6 * scale, 2e-5));
+}
+
+// ---- Argument errors ----
+
+TEST(SdfErrors, RejectsBadArguments) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem({10, 3, 8, TriplaneReduce::sum, 64, 2, 1.f}, 909);
+    const Device dev = upload(ctx, pr);
+    Tensor sdf = ctx.tensor({10}),
+           d_params = ctx.tensor({static_cast<std::int64_t>(ops::sdf_param_count(pr.d))});
+    Tensor small_params = ctx.tensor({static_cast<std::int64_t>(pr.params.size() - 1)});
+    Tensor small_points = ctx.tensor({29});
+    ops::SdfWorkspace ws;
+    auto expect_invalid = [](auto&& fn, const char* needle) {
+        try {
+            fn();
+            ADD_FAILURE() << "no InvalidArgument; expected one mentioning '" << needle << "'";
+        } catch (const InvalidArgument& e) {
+            EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+        }
+    };
+    expect_invalid(
+        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, small_params, dev.points, 10, sdf); },
+        "params");
+    expect_invalid(
+        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, small_points, 10, sdf); },
+        "points");
+    expect_invalid(
+        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 11, sdf); },
+        "points");
+    expect_invalid(
+        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, -1, sdf); },
+        "negative");
+    Tensor feat = ctx.tensor({29});
+    expect_invalid(
+        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, &feat); },
+        "features");
+    for (int H : {0, ops::kSdfMaxHidden + 1}) {
+        SdfDesc bad = pr.d;
+        bad.hidden = H;
+        expect_invalid(
+            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            "hidden width");
+    }
+    for (int L : {0, ops::kSdfMaxLayers + 1}) {
+        SdfDesc bad = pr.d;
+        bad.layers = L;
+        expect_invalid(
+            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            "layer count");
+    }
+    {
+        SdfDesc bad = pr.d;
+        bad.plane.resolution = 1;
+        expect_invalid(
+            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            "resolution");
+        bad = pr.d;
+        bad.beta = 0.f;
+        expect_invalid(
+            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            "beta");
+        bad = pr.d;
+        bad.plane.resolution = 9; // planes tensor now too small
+        expect_invalid(
+            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            "planes");
+    }
+    Tensor grid = ctx.tensor({9 * 9 * 9 - 1});
+    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, 9, grid); }, "grid");
+    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, 1, grid); }, "grid size");
+    expect_invalid(
+        [&] {
+            ops::sdf_backward(ctx, pr.d, dev.planes, small_params, dev.points, 10, sdf, nullptr,
+                              d_params, nullptr, nullptr, ws);
+        },
+        "params");
+    expect_invalid(
+        [&] {
+            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, nullptr,
+                              small_params, nullptr, nullptr, ws);
+        },
+        "d_params");
+    expect_invalid(
+        [&] {
+            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, small_points, 10, sdf, nullptr,
+                              d_params, nullptr, nullptr, ws);
+        },
+        "points");
+    expect_invalid(
+        [&] {
+            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, nullptr,
+                              d_params, &small_points, nullptr, ws);
+        },
+        "d_points");
+}
+
+TEST(SdfLayout, ParameterLayoutIsContiguousAndDocumented) {
+    SdfDesc d = desc_of({1, 5, 4, TriplaneReduce::concat, 24, 3, 1.f});
+    const auto layout = ops::sdf_param_layout(d);
+    ASSERT_EQ(layout.size(), 4u);
+    EXPECT_EQ(layout[0].weight, 0u);
+    EXPECT_EQ(layout[0].in, 15);
+    EXPECT_EQ(layout[0].bias, 15u * 24);
+    EXPECT_EQ(layout[1].weight, 15u * 24 + 24);
+    EXPECT_EQ(layout[1].in, 24);
+    EXPECT_EQ(layout[3].out, 1);
+    EXPECT_EQ(layout[3].bias + 1, ops::sdf_param_count(d));
+    for (std::size_t l = 1; l < layout.size(); ++l)
+        EXPECT_EQ(layout[l].weight, layout[l - 1].bias + layout[l - 1].out);
+}
+
+} // namespace
