@@ -16,6 +16,9 @@
 #ifndef CS_LX
 #define CS_LX 8 // column sums: work-items along the columns per work-group (RD_VEC columns each)
 #endif
+#ifndef CS_UNROLL
+#define CS_UNROLL 1 // column sums: consecutive vectors of RD_VEC columns per work-item
+#endif
 #ifndef CS_LY
 #define CS_LY 1 // column sums: work-items splitting the rows per work-group (>1: local reduction)
 #endif
@@ -38,46 +41,60 @@ typedef RD_CAT(float, RD_VEC) floatv;
 #define HSUM(v) RD_CAT(HSUM, RD_VEC)(v)
 #endif
 
-// out[c] += sum over r of in[r, c], rows added in order r = ly, ly + CS_LY, ... by each work-item,
-// then the CS_LY slices in order 0, 1, ... Range: (ceil(C / RD_VEC), CS_LY), local (CS_LX, CS_LY).
+// out[c] += sum over r of in[r, c]. Each work-item owns CS_UNROLL consecutive vectors of RD_VEC
+// columns (so on CPUs it streams CS_UNROLL * RD_VEC * 4 contiguous bytes per row, which the
+// hardware prefetcher follows, instead of one cache line per 4 KiB page) and adds rows
+// r = ly, ly + CS_LY, ... in order; the CS_LY row slices of a work-group are then added in order
+// 0, 1, ... Range: (ceil(C / (RD_VEC * CS_UNROLL)), CS_LY), local (CS_LX, CS_LY).
+#define CS_WIDTH (RD_VEC * CS_UNROLL)
 __kernel void column_sum(__global float* out,               // [C] accumulated
                          __global const float* restrict in, // [R, C]
                          const int R, const int C) {
 #if CS_LY > 1
-    __local floatv red[CS_LY][CS_LX];
+    __local floatv red[CS_LY][CS_LX][CS_UNROLL];
 #endif
-    const int c0 = get_global_id(0) * RD_VEC;
+    const int c0 = get_global_id(0) * CS_WIDTH;
     const int ly = get_local_id(1);
-    floatv acc = 0.f;
-    if (c0 + RD_VEC <= C) {
-        for (int r = ly; r < R; r += CS_LY)
-            acc += LOADV(in + (size_t)r * C + c0);
+    floatv acc[CS_UNROLL];
+    for (int u = 0; u < CS_UNROLL; ++u)
+        acc[u] = 0.f;
+    if (c0 + CS_WIDTH <= C) {
+        for (int r = ly; r < R; r += CS_LY) {
+            __global const float* row = in + (size_t)r * C + c0;
+            for (int u = 0; u < CS_UNROLL; ++u)
+                acc[u] += LOADV(row + u * RD_VEC);
+        }
     } else if (c0 < C) {
-        // The last partial vector of columns: sum through a private array so the width stays
+        // The last partial block of columns: sum through a private array so the width stays
         // generic (OpenCL C has no run-time indexing of vector components).
-        float part[RD_VEC];
-        for (int j = 0; j < RD_VEC; ++j)
+        float part[CS_WIDTH];
+        for (int j = 0; j < CS_WIDTH; ++j)
             part[j] = 0.f;
         for (int r = ly; r < R; r += CS_LY)
             for (int j = 0; c0 + j < C; ++j)
                 part[j] += in[(size_t)r * C + c0 + j];
-        acc = LOADV(part);
+        for (int u = 0; u < CS_UNROLL; ++u)
+            acc[u] = LOADV(part + u * RD_VEC);
     }
 #if CS_LY > 1
     // Every work-item reaches the barrier, including those past the last column.
     const int lx = get_local_id(0);
-    red[ly][lx] = acc;
+    for (int u = 0; u < CS_UNROLL; ++u)
+        red[ly][lx][u] = acc[u];
     barrier(CLK_LOCAL_MEM_FENCE);
     if (ly != 0)
         return;
     for (int s = 1; s < CS_LY; ++s)
-        acc += red[s][lx];
+        for (int u = 0; u < CS_UNROLL; ++u)
+            acc[u] += red[s][lx][u];
 #endif
-    if (c0 + RD_VEC <= C) {
-        STOREV(LOADV(out + c0) + acc, out + c0);
+    if (c0 + CS_WIDTH <= C) {
+        for (int u = 0; u < CS_UNROLL; ++u)
+            STOREV(LOADV(out + c0 + u * RD_VEC) + acc[u], out + c0 + u * RD_VEC);
     } else if (c0 < C) {
-        float part[RD_VEC];
-        STOREV(acc, part);
+        float part[CS_WIDTH];
+        for (int u = 0; u < CS_UNROLL; ++u)
+            STOREV(acc[u], part + u * RD_VEC);
         for (int j = 0; c0 + j < C; ++j)
             out[c0 + j] += part[j];
     }

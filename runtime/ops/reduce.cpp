@@ -26,6 +26,8 @@ void check_params(const ReduceParams& p, const DeviceInfo& d, const char* op) {
     if (p.col_lx < 1 || p.col_ly < 1 || static_cast<std::size_t>(p.col_lx) * p.col_ly > limit)
         throw InvalidArgument(std::string(op) + ": col_lx * col_ly must be in 1.." +
                               std::to_string(limit));
+    if (p.col_unroll < 1 || p.col_unroll > 16)
+        throw InvalidArgument(std::string(op) + ": col_unroll must be in 1..16");
     if (p.groups < 1 || p.min_chunk < 1)
         throw InvalidArgument(std::string(op) + ": groups and min_chunk must be >= 1");
 }
@@ -36,6 +38,7 @@ std::vector<std::string> defines(const ReduceParams& p) {
         .set("RD_LOCAL", p.local)
         .set("CS_LX", p.col_lx)
         .set("CS_LY", p.col_ly)
+        .set("CS_UNROLL", p.col_unroll)
         .list();
 }
 
@@ -72,14 +75,17 @@ void flat_reduce(Context& ctx, const Tensor& out, const Tensor& in, const Tensor
 } // namespace
 
 ReduceParams reduce_params(const DeviceInfo& d) {
-    const ReduceParams cpu{8, 1, 32, 4096, 8, 1};
-    const ReduceParams gpu{4, 256, 256, 4096, 32, 8};
+    // CPUs: one work-item per chunk or column block, no barriers; a column block is 256 B wide
+    // so each row is a contiguous stream the prefetcher follows. GPUs: trees over work-groups,
+    // 32 consecutive columns per group (coalesced) and 8 row slices.
+    const ReduceParams cpu{8, 1, 32, 4096, 1, 1, 8};
+    const ReduceParams gpu{4, 256, 256, 4096, 32, 8, 1};
     return lookup_defaults<ReduceParams>(d,
                                          {
                                              {"pocl", "", "", cpu},
-                                             {"pocl", "avx512", "", {16, 1, 32, 4096, 4, 1}},
+                                             {"pocl", "avx512", "", {16, 1, 32, 4096, 1, 1, 4}},
                                              {"nvidia", "", "", gpu},
-                                             {"amd", "", "", {4, 256, 256, 4096, 64, 4}},
+                                             {"amd", "", "", {4, 256, 256, 4096, 64, 4, 1}},
                                              {"intel", "", "", gpu},
                                          },
                                          d.is_cpu() ? cpu : gpu);
@@ -105,8 +111,8 @@ void column_sum(Context& ctx, const Tensor& out, const Tensor& in, int rows, int
     require_elements(in, static_cast<std::size_t>(rows) * c, DType::f32, op, "in");
     if (rows == 0 || cols == 0)
         return; // adds nothing
-    const std::size_t col_items =
-        (c + static_cast<std::size_t>(p.vec) - 1) / static_cast<std::size_t>(p.vec);
+    const auto width = static_cast<std::size_t>(p.vec) * static_cast<std::size_t>(p.col_unroll);
+    const std::size_t col_items = (c + width - 1) / width;
     const auto lx = static_cast<std::size_t>(p.col_lx), ly = static_cast<std::size_t>(p.col_ly);
     ctx.launch(ctx.kernel("reduce", "column_sum", defines(p)), Range(col_items, ly), Range(lx, ly),
                out, in, rows, cols);

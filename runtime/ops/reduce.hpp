@@ -22,6 +22,7 @@ struct ReduceParams {
     int min_chunk = 4096; // flat sums: at least this many elements per partial sum
     int col_lx = 8;       // column sums: work-items along the columns per group (vec columns each)
     int col_ly = 1;       // column sums: work-items splitting the rows per group (1 = no barrier)
+    int col_unroll = 1;   // column sums: consecutive vectors per work-item (contiguous streams)
 };
 
 // This device's defaults (vendor -> architecture -> device lookup).

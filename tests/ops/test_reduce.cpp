@@ -20,8 +20,8 @@ ops::ReduceParams config_params(int which) {
     if (which == 0)
         return ops::reduce_params(test::context().device());
     if (which == 1)
-        return {4, 64, 16, 256, 16, 8}; // GPU style: tree over 64 items, 8 row slices per column
-    return {1, 2, 5, 3, 3, 2};          // scalar loads, tiny chunks, odd column groups
+        return {4, 64, 16, 256, 16, 8, 1}; // GPU style: tree over 64 items, 8 row slices
+    return {1, 2, 5, 3, 3, 2, 3};          // scalar loads, tiny chunks, odd column blocks
 }
 
 class Reduce : public ::testing::TestWithParam<int> {};
