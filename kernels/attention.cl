@@ -27,8 +27,14 @@
 #ifndef ATT_KEYS
 #define ATT_KEYS 8 // keys per inner block in forward and dQ
 #endif
+#ifndef ATT_ROW_VECS
+#define ATT_ROW_VECS 1 // query-row vectors per work-item in forward and dQ (ATT_ROWS rows each)
+#endif
 #ifndef ATT_KROWS
 #define ATT_KROWS 16 // key rows per work-item in dK/dV (vector width: 1, 2, 4, 8, 16)
+#endif
+#ifndef ATT_KEY_VECS
+#define ATT_KEY_VECS 1 // key-row vectors per work-item in dK/dV (ATT_KROWS rows each)
 #endif
 #ifndef ATT_QUERIES
 #define ATT_QUERIES 8 // queries per inner block in dK/dV
@@ -122,7 +128,7 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
                                 const int has_mask, const float scale) {
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
-    const int i0 = get_global_id(0) * ATT_ROWS;
+    const int i0 = get_global_id(0) * (ATT_ROWS * ATT_ROW_VECS);
     const float scale2 = scale * ATT_LOG2E;
     __global const float* qp = q + q_off + b * q_bs + h * D;
     __global const float* kp = k + k_off + b * k_bs + h * D;
@@ -131,11 +137,16 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
     __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
 #endif
 
-    qvec q_rows[D], acc[D];
-    ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows, qp, i0, q_len, q_ts);
-    for (int d = 0; d < D; ++d)
-        acc[d] = (qvec)(0.f);
-    qvec m = (qvec)(-INFINITY), l = (qvec)(0.f);
+    // Several row vectors per work-item: each key value loaded feeds ATT_ROW_VECS FMAs.
+    qvec q_rows[ATT_ROW_VECS][D], acc[ATT_ROW_VECS][D], m[ATT_ROW_VECS], l[ATT_ROW_VECS];
+    ATT_UNROLL
+    for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+        ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows[rv], qp, i0 + rv * ATT_ROWS, q_len, q_ts);
+        for (int d = 0; d < D; ++d)
+            acc[rv][d] = (qvec)(0.f);
+        m[rv] = (qvec)(-INFINITY);
+        l[rv] = (qvec)(0.f);
+    }
 
     for (int j0 = 0; j0 < kv_len; j0 += ATT_KEYS) {
         int kept[ATT_KEYS];
@@ -167,55 +178,84 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
         for (int jj = 0; jj < ATT_KEYS; ++jj)
             kept[jj] = att_key_kept(key_mask, has_mask, b, j0 + jj, kv_len);
 
-        qvec s[ATT_KEYS];
+        qvec s[ATT_KEYS][ATT_ROW_VECS];
         ATT_UNROLL
         for (int jj = 0; jj < ATT_KEYS; ++jj)
-            s[jj] = (qvec)(0.f);
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                s[jj][rv] = (qvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            const qvec qd = q_rows[d];
+            qvec qd[ATT_ROW_VECS];
             ATT_UNROLL
-            for (int jj = 0; jj < ATT_KEYS; ++jj)
-                s[jj] = fma(qd, (qvec)(KEY(jj, d)), s[jj]);
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                qd[rv] = q_rows[rv][d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                const qvec kd = (qvec)(KEY(jj, d));
+                ATT_UNROLL
+                for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                    s[jj][rv] = fma(qd[rv], kd, s[jj][rv]);
+            }
         }
-        qvec m_new = m;
+        qvec alpha[ATT_ROW_VECS];
         ATT_UNROLL
-        for (int jj = 0; jj < ATT_KEYS; ++jj) {
-            s[jj] = kept[jj] ? s[jj] * scale2 : (qvec)(-INFINITY);
-            m_new = fmax(m_new, s[jj]);
-        }
-        // While a row has seen no kept key its max is -inf; shifting by 0 then keeps exp2 at 0
-        // instead of NaN.
-        const qvec shift = select(m_new, (qvec)(0.f), m_new == (qvec)(-INFINITY));
-        const qvec alpha = exp2(m - shift);
-        l *= alpha;
-        ATT_UNROLL
-        for (int jj = 0; jj < ATT_KEYS; ++jj) {
-            s[jj] = exp2(s[jj] - shift);
-            l += s[jj];
+        for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+            qvec m_new = m[rv];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                s[jj][rv] = kept[jj] ? s[jj][rv] * scale2 : (qvec)(-INFINITY);
+                m_new = fmax(m_new, s[jj][rv]);
+            }
+            // While a row has seen no kept key its max is -inf; shifting by 0 then keeps exp2
+            // at 0 instead of NaN.
+            const qvec shift = select(m_new, (qvec)(0.f), m_new == (qvec)(-INFINITY));
+            alpha[rv] = exp2(m[rv] - shift);
+            l[rv] *= alpha[rv];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                s[jj][rv] = exp2(s[jj][rv] - shift);
+                l[rv] += s[jj][rv];
+            }
+            m[rv] = m_new;
         }
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            qvec a = acc[d] * alpha;
+            qvec a[ATT_ROW_VECS];
             ATT_UNROLL
-            for (int jj = 0; jj < ATT_KEYS; ++jj)
-                a = fma(s[jj], (qvec)(VAL(jj, d)), a);
-            acc[d] = a;
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                a[rv] = acc[rv][d] * alpha[rv];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                const qvec vd = (qvec)(VAL(jj, d));
+                ATT_UNROLL
+                for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                    a[rv] = fma(s[jj][rv], vd, a[rv]);
+            }
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                acc[rv][d] = a[rv];
         }
-        m = m_new;
 #undef KEY
 #undef VAL
     }
 
-    if (i0 < q_len) {
-        const qvec inv = select((qvec)(1.f) / l, (qvec)(0.f), l == (qvec)(0.f));
-        ATT_SCATTER(QSTORE, ATT_ROWS, acc, out + o_off + b * o_bs + h * D, i0, q_len, o_ts, inv);
-        float lse_rows[ATT_ROWS];
-        QSTORE(select((m + log2(l)) * ATT_LN2, (qvec)(-INFINITY), l == (qvec)(0.f)), lse_rows);
-        ATT_UNROLL
-        for (int r = 0; r < ATT_ROWS; ++r)
-            if (i0 + r < q_len)
-                lse[bh * q_len + i0 + r] = lse_rows[r];
+    ATT_UNROLL
+    for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+        const int r0 = i0 + rv * ATT_ROWS;
+        if (r0 < q_len) {
+            const qvec inv = select((qvec)(1.f) / l[rv], (qvec)(0.f), l[rv] == (qvec)(0.f));
+            ATT_SCATTER(QSTORE, ATT_ROWS, acc[rv], out + o_off + b * o_bs + h * D, r0, q_len,
+                        o_ts, inv);
+            float lse_rows[ATT_ROWS];
+            QSTORE(select((m[rv] + log2(l[rv])) * ATT_LN2, (qvec)(-INFINITY),
+                          l[rv] == (qvec)(0.f)),
+                   lse_rows);
+            ATT_UNROLL
+            for (int r = 0; r < ATT_ROWS; ++r)
+                if (r0 + r < q_len)
+                    lse[bh * q_len + r0 + r] = lse_rows[r];
+        }
     }
 }
 
@@ -255,7 +295,7 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
                                     const int has_mask, const float scale) {
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
-    const int i0 = get_global_id(0) * ATT_ROWS;
+    const int i0 = get_global_id(0) * (ATT_ROWS * ATT_ROW_VECS);
     const float scale2 = scale * ATT_LOG2E;
     __global const float* qp = q + q_off + b * q_bs + h * D;
     __global const float* kp = k + k_off + b * k_bs + h * D;
@@ -265,23 +305,24 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
     __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
 #endif
 
-    qvec q_rows[D], do_rows[D], dq[D];
-    ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows, qp, i0, q_len, q_ts);
-    ATT_GATHER(qvec, QLOAD, ATT_ROWS, do_rows, dop, i0, q_len, o_ts);
-    qvec lse2, dlt;
-    {
+    qvec q_rows[ATT_ROW_VECS][D], do_rows[ATT_ROW_VECS][D], dq[ATT_ROW_VECS][D];
+    qvec lse2[ATT_ROW_VECS], dlt[ATT_ROW_VECS];
+    ATT_UNROLL
+    for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+        const int r0 = i0 + rv * ATT_ROWS;
+        ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows[rv], qp, r0, q_len, q_ts);
+        ATT_GATHER(qvec, QLOAD, ATT_ROWS, do_rows[rv], dop, r0, q_len, o_ts);
         float a[ATT_ROWS], c[ATT_ROWS];
-        ATT_UNROLL
         for (int r = 0; r < ATT_ROWS; ++r) {
-            const int i = bh * q_len + min(i0 + r, q_len - 1);
+            const int i = bh * q_len + min(r0 + r, q_len - 1);
             a[r] = lse[i] * ATT_LOG2E;
             c[r] = delta[i];
         }
-        lse2 = QLOAD(a);
-        dlt = QLOAD(c);
+        lse2[rv] = QLOAD(a);
+        dlt[rv] = QLOAD(c);
+        for (int d = 0; d < D; ++d)
+            dq[rv][d] = (qvec)(0.f);
     }
-    for (int d = 0; d < D; ++d)
-        dq[d] = (qvec)(0.f);
 
     for (int j0 = 0; j0 < kv_len; j0 += ATT_KEYS) {
         int kept[ATT_KEYS];
@@ -296,8 +337,6 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
 #define KEY(jj, d) k_tile[jj][d]
 #define VAL(jj, d) v_tile[jj][d]
 #else
-        // Row pointers, so the loops over d index with 64-bit offsets and no per-element
-        // 32-bit index arithmetic.
         __global const float* krow[ATT_KEYS];
         __global const float* vrow[ATT_KEYS];
         ATT_UNROLL
@@ -313,46 +352,85 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
         for (int jj = 0; jj < ATT_KEYS; ++jj)
             kept[jj] = att_key_kept(key_mask, has_mask, b, j0 + jj, kv_len);
 
-        // Scores and dP in the same summation order as the forward, so P matches it.
-        qvec p[ATT_KEYS], dp[ATT_KEYS];
+        // Scores in the same summation order as the forward, so P matches it; scores and dP in
+        // separate passes over d so that each keeps its accumulators in registers.
+        qvec p[ATT_KEYS][ATT_ROW_VECS], dp[ATT_KEYS][ATT_ROW_VECS];
         ATT_UNROLL
         for (int jj = 0; jj < ATT_KEYS; ++jj)
-            p[jj] = dp[jj] = (qvec)(0.f);
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                p[jj][rv] = dp[jj][rv] = (qvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            const qvec qd = q_rows[d], dod = do_rows[d];
+            qvec qd[ATT_ROW_VECS];
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                qd[rv] = q_rows[rv][d];
             ATT_UNROLL
             for (int jj = 0; jj < ATT_KEYS; ++jj) {
-                p[jj] = fma(qd, (qvec)(KEY(jj, d)), p[jj]);
-                dp[jj] = fma(dod, (qvec)(VAL(jj, d)), dp[jj]);
+                const qvec kd = (qvec)(KEY(jj, d));
+                ATT_UNROLL
+                for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                    p[jj][rv] = fma(qd[rv], kd, p[jj][rv]);
+            }
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            qvec od[ATT_ROW_VECS];
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                od[rv] = do_rows[rv][d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                const qvec vd = (qvec)(VAL(jj, d));
+                ATT_UNROLL
+                for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                    dp[jj][rv] = fma(od[rv], vd, dp[jj][rv]);
             }
         }
         // Masked keys (and every key of a row with lse = -inf) get P = 0 by selection, never by
         // multiplying an infinity.
         ATT_UNROLL
-        for (int jj = 0; jj < ATT_KEYS; ++jj) {
-            p[jj] = kept[jj] ? exp2(p[jj] * scale2 - lse2) : (qvec)(0.f);
-            p[jj] = p[jj] * (dp[jj] - dlt); // now dS (without the scale)
-        }
+        for (int jj = 0; jj < ATT_KEYS; ++jj)
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+                const qvec e = kept[jj] ? exp2(p[jj][rv] * scale2 - lse2[rv]) : (qvec)(0.f);
+                p[jj][rv] = e * (dp[jj][rv] - dlt[rv]); // now dS (without the scale)
+            }
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            qvec a = dq[d];
+            qvec a[ATT_ROW_VECS];
             ATT_UNROLL
-            for (int jj = 0; jj < ATT_KEYS; ++jj)
-                a = fma(p[jj], (qvec)(KEY(jj, d)), a);
-            dq[d] = a;
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                a[rv] = dq[rv][d];
+            ATT_UNROLL
+            for (int jj = 0; jj < ATT_KEYS; ++jj) {
+                const qvec kd = (qvec)(KEY(jj, d));
+                ATT_UNROLL
+                for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                    a[rv] = fma(p[jj][rv], kd, a[rv]);
+            }
+            ATT_UNROLL
+            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+                dq[rv][d] = a[rv];
         }
 #undef KEY
 #undef VAL
     }
 
-    if (i0 < q_len)
-        ATT_SCATTER(QSTORE, ATT_ROWS, dq, d_q + q_off + b * q_bs + h * D, i0, q_len, q_ts, scale);
+    ATT_UNROLL
+    for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+        const int r0 = i0 + rv * ATT_ROWS;
+        if (r0 < q_len)
+            ATT_SCATTER(QSTORE, ATT_ROWS, dq[rv], d_q + q_off + b * q_bs + h * D, r0, q_len, q_ts,
+                        scale);
+    }
 }
 
 // Backward for keys and values: dV_j = sum_i P_ij dO_i, dK_j = scale * sum_i dS_ij Q_i with
 // dS_ij = P_ij (dO_i . V_j - delta_i). Assigns d_k (layout of k) and d_v (layout of v); masked
-// keys get zero gradients. Global size: (ceil(kv_len / ATT_KROWS) rounded up to ATT_WG, B * H).
+// keys get zero gradients. Global size: (ceil(kv_len / (ATT_KROWS * ATT_KEY_VECS)) rounded up
+// to ATT_WG, B * H).
 __kernel void attention_backward_dkv(__global const float* restrict q,      // [B, Tq, *]
                                      __global const float* restrict k,      // [B, Tk, *]
                                      __global const float* restrict v,      // [B, Tk, *]
@@ -370,7 +448,7 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
                                      const int has_mask, const float scale) {
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
-    const int j0 = get_global_id(0) * ATT_KROWS;
+    const int j0 = get_global_id(0) * (ATT_KROWS * ATT_KEY_VECS);
     const float scale2 = scale * ATT_LOG2E;
     __global const float* qp = q + q_off + b * q_bs + h * D;
     __global const float* kp = k + k_off + b * k_bs + h * D;
@@ -383,19 +461,21 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
     __local float lse_tile[ATT_QUERIES], dlt_tile[ATT_QUERIES];
 #endif
 
-    kvec k_rows[D], v_rows[D], dk[D], dv[D];
-    ATT_GATHER(kvec, KLOAD, ATT_KROWS, k_rows, kp, j0, kv_len, k_ts);
-    ATT_GATHER(kvec, KLOAD, ATT_KROWS, v_rows, vp, j0, kv_len, v_ts);
-    kivec kept;
-    {
+    kvec k_rows[ATT_KEY_VECS][D], v_rows[ATT_KEY_VECS][D], dk[ATT_KEY_VECS][D],
+        dv[ATT_KEY_VECS][D];
+    kivec kept[ATT_KEY_VECS];
+    ATT_UNROLL
+    for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+        const int r0 = j0 + kv * ATT_KROWS;
+        ATT_GATHER(kvec, KLOAD, ATT_KROWS, k_rows[kv], kp, r0, kv_len, k_ts);
+        ATT_GATHER(kvec, KLOAD, ATT_KROWS, v_rows[kv], vp, r0, kv_len, v_ts);
         int flags[ATT_KROWS];
-        ATT_UNROLL
         for (int r = 0; r < ATT_KROWS; ++r)
-            flags[r] = att_key_kept(key_mask, has_mask, b, j0 + r, kv_len) ? -1 : 0;
-        kept = KLOAD(flags);
+            flags[r] = att_key_kept(key_mask, has_mask, b, r0 + r, kv_len) ? -1 : 0;
+        kept[kv] = KLOAD(flags);
+        for (int d = 0; d < D; ++d)
+            dk[kv][d] = dv[kv][d] = (kvec)(0.f);
     }
-    for (int d = 0; d < D; ++d)
-        dk[d] = dv[d] = (kvec)(0.f);
 
     for (int i0 = 0; i0 < q_len; i0 += ATT_QUERIES) {
 #if ATT_LOCAL
@@ -432,35 +512,83 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
 #define DLT(ii) dltp[irow[ii]]
 #endif
         // Lanes are keys here; the products k.q and v.dO are the same as in the forward and dQ.
-        kvec p[ATT_QUERIES], dp[ATT_QUERIES];
+        kvec p[ATT_QUERIES][ATT_KEY_VECS], dp[ATT_QUERIES][ATT_KEY_VECS];
         ATT_UNROLL
         for (int ii = 0; ii < ATT_QUERIES; ++ii)
-            p[ii] = dp[ii] = (kvec)(0.f);
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                p[ii][kv] = dp[ii][kv] = (kvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            const kvec kd = k_rows[d], vd = v_rows[d];
+            kvec kd[ATT_KEY_VECS];
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                kd[kv] = k_rows[kv][d];
             ATT_UNROLL
             for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                p[ii] = fma((kvec)(QRY(ii, d)), kd, p[ii]);
-                dp[ii] = fma((kvec)(DOUT(ii, d)), vd, dp[ii]);
+                const kvec qb = (kvec)(QRY(ii, d));
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    p[ii][kv] = fma(qb, kd[kv], p[ii][kv]);
+            }
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            kvec vd[ATT_KEY_VECS];
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                vd[kv] = v_rows[kv][d];
+            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                const kvec ob = (kvec)(DOUT(ii, d));
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    dp[ii][kv] = fma(ob, vd[kv], dp[ii][kv]);
             }
         }
         ATT_UNROLL
         for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-            const kvec e = exp2(p[ii] * scale2 - (kvec)(LSE2(ii)));
-            p[ii] = i0 + ii < q_len ? select((kvec)(0.f), e, kept) : (kvec)(0.f);
-            dp[ii] = p[ii] * (dp[ii] - (kvec)(DLT(ii))); // dS (without the scale)
+            const kvec lse2 = (kvec)(LSE2(ii)), dlt = (kvec)(DLT(ii));
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+                const kvec e = exp2(p[ii][kv] * scale2 - lse2);
+                p[ii][kv] = i0 + ii < q_len ? select((kvec)(0.f), e, kept[kv]) : (kvec)(0.f);
+                dp[ii][kv] = p[ii][kv] * (dp[ii][kv] - dlt); // dS (without the scale)
+            }
         }
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
-            kvec a = dv[d], c = dk[d];
+            kvec a[ATT_KEY_VECS];
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                a[kv] = dv[kv][d];
             ATT_UNROLL
             for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                a = fma(p[ii], (kvec)(DOUT(ii, d)), a);
-                c = fma(dp[ii], (kvec)(QRY(ii, d)), c);
+                const kvec ob = (kvec)(DOUT(ii, d));
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    a[kv] = fma(p[ii][kv], ob, a[kv]);
             }
-            dv[d] = a;
-            dk[d] = c;
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                dv[kv][d] = a[kv];
+        }
+        ATT_UNROLL_D
+        for (int d = 0; d < D; ++d) {
+            kvec c[ATT_KEY_VECS];
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                c[kv] = dk[kv][d];
+            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                const kvec qb = (kvec)(QRY(ii, d));
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    c[kv] = fma(dp[ii][kv], qb, c[kv]);
+            }
+            ATT_UNROLL
+            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                dk[kv][d] = c[kv];
         }
 #undef QRY
 #undef DOUT
@@ -468,8 +596,14 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
 #undef DLT
     }
 
-    if (j0 < kv_len) {
-        ATT_SCATTER(KSTORE, ATT_KROWS, dk, d_k + k_off + b * k_bs + h * D, j0, kv_len, k_ts, scale);
-        ATT_SCATTER(KSTORE, ATT_KROWS, dv, d_v + v_off + b * v_bs + h * D, j0, kv_len, v_ts, 1.f);
+    ATT_UNROLL
+    for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+        const int r0 = j0 + kv * ATT_KROWS;
+        if (r0 < kv_len) {
+            ATT_SCATTER(KSTORE, ATT_KROWS, dk[kv], d_k + k_off + b * k_bs + h * D, r0, kv_len,
+                        k_ts, scale);
+            ATT_SCATTER(KSTORE, ATT_KROWS, dv[kv], d_v + v_off + b * v_bs + h * D, r0, kv_len,
+                        v_ts, 1.f);
+        }
     }
 }

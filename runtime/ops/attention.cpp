@@ -98,6 +98,8 @@ AttentionParams checked_params(const char* op, Context& ctx, const AttentionPara
         static_cast<std::size_t>(p.work_group) > ctx.device().max_work_group_size)
         fail(op, "params.work_group " + std::to_string(p.work_group) +
                      " is outside [1, device max work-group size]");
+    if (p.row_vecs < 1 || p.row_vecs > 4 || p.key_vecs < 1 || p.key_vecs > 4)
+        fail(op, "params.row_vecs and params.key_vecs must be in [1, 4]");
     if (p.d_unroll < 1 || p.d_unroll > head_dim)
         fail(op, "params.d_unroll must be in [1, head_dim]");
     if (p.use_local != 0 && p.use_local != 1)
@@ -114,8 +116,7 @@ AttentionParams checked_params(const char* op, Context& ctx, const AttentionPara
     return p;
 }
 
-const Kernel& attention_kernel(Context& ctx, const char* op, const char* name,
-                               const AttentionParams& p, int head_dim) {
+const Kernel& build_kernel(Context& ctx, const char* name, const AttentionParams& p, int head_dim) {
     Defines defs;
     defs.set("ATT_HEAD_DIM", head_dim)
         .set("ATT_ROWS", p.rows)
@@ -124,13 +125,27 @@ const Kernel& attention_kernel(Context& ctx, const char* op, const char* name,
         .set("ATT_QUERIES", p.queries)
         .set("ATT_WG", p.work_group)
         .set("ATT_LOCAL", p.use_local)
-        .set("ATT_D_UNROLL", p.d_unroll);
-    const Kernel& k = ctx.kernel("attention", name, defs.list());
-    if (static_cast<std::size_t>(p.work_group) > k.max_work_group_size)
-        fail(op, std::string("params.work_group ") + std::to_string(p.work_group) + " exceeds " +
-                     name + "'s limit of " + std::to_string(k.max_work_group_size) +
-                     " on this device");
-    return k;
+        .set("ATT_D_UNROLL", p.d_unroll)
+        .set("ATT_ROW_VECS", p.row_vecs)
+        .set("ATT_KEY_VECS", p.key_vecs);
+    return ctx.kernel("attention", name, defs.list());
+}
+
+// The kernel for these params. A driver may allow fewer work-items per group for a kernel than
+// for the device (register pressure): the defaults then shrink the work-group (it is compiled
+// in, as the stride of the cooperative tile loads) and rebuild; params given by the caller fail.
+const Kernel& attention_kernel(Context& ctx, const char* op, const char* name, AttentionParams& p,
+                               int head_dim, bool caller_params) {
+    const Kernel* k = &build_kernel(ctx, name, p, head_dim);
+    while (static_cast<std::size_t>(p.work_group) > k->max_work_group_size) {
+        if (caller_params || p.work_group == 1)
+            fail(op, std::string("params.work_group ") + std::to_string(p.work_group) +
+                         " exceeds " + name + "'s limit of " +
+                         std::to_string(k->max_work_group_size) + " on this device");
+        p.work_group /= 2;
+        k = &build_kernel(ctx, name, p, head_dim);
+    }
+    return *k;
 }
 
 std::size_t row_count(const Resolved& r) {
@@ -166,8 +181,8 @@ bool attention_head_dim_supported(int head_dim) {
 AttentionParams attention_default_params(const DeviceInfo& d) {
     // CPU (PoCL): wide vectors over query/key rows, no local memory (it is plain global memory
     // there). GPU: one row per work-item, the work-group shares each block through local memory.
-    const AttentionParams cpu{16, 8, 16, 8, 4, 0, 2};
-    const AttentionParams gpu{1, 32, 1, 32, 64, 1, 4};
+    const AttentionParams cpu{16, 8, 16, 8, 2, 0, 2, 2, 2};
+    const AttentionParams gpu{1, 32, 1, 32, 64, 1, 4, 1, 1};
     return lookup_defaults<AttentionParams>(d,
                                             {
                                                 {"pocl", "", "", cpu},
@@ -187,13 +202,13 @@ void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& q,
     const char* op = "attention_forward";
     const Resolved r = resolve(op, desc);
     check_tensors(op, r, q, k, v, key_mask, out, lse);
-    const AttentionParams p = checked_params(op, ctx, params, r.D);
-    const Kernel& kern = attention_kernel(ctx, op, "attention_forward", p, r.D);
-    ctx.launch(kern, blocks(r.Tq, p.rows, p.work_group, r.B * r.H), Range(p.work_group, 1), q, k, v,
-               key_mask ? *key_mask : q, out, lse, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
-               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
-               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
-               key_mask ? 1 : 0, r.scale);
+    AttentionParams p = checked_params(op, ctx, params, r.D);
+    const Kernel& kern = attention_kernel(ctx, op, "attention_forward", p, r.D, params != nullptr);
+    ctx.launch(kern, blocks(r.Tq, p.rows * p.row_vecs, p.work_group, r.B * r.H),
+               Range(p.work_group, 1), q, k, v, key_mask ? *key_mask : q, out, lse, r.H, r.Tq, r.Tk,
+               r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride,
+               r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset,
+               r.o.token_stride, r.o.batch_stride, key_mask ? 1 : 0, r.scale);
 }
 
 void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q, const Tensor& k,
@@ -208,7 +223,7 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q
     require_elements(d_q, r.q.extent, DType::f32, op, "d_q");
     require_elements(d_k, r.k.extent, DType::f32, op, "d_k");
     require_elements(d_v, r.v.extent, DType::f32, op, "d_v");
-    const AttentionParams p = checked_params(op, ctx, params, r.D);
+    const AttentionParams given = checked_params(op, ctx, params, r.D);
     const std::size_t rows = row_count(r);
     if (!ws.delta || ws.delta.dtype() != DType::f32 || ws.delta.numel() < rows)
         ws.delta = ctx.tensor({static_cast<std::int64_t>(rows)}, DType::f32, "attention_delta");
@@ -216,25 +231,29 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q
     const int has_mask = key_mask ? 1 : 0;
     const int BH = r.B * r.H;
 
-    const Kernel& kd = attention_kernel(ctx, op, "attention_backward_delta", p, r.D);
+    AttentionParams pd = given, pq = given, pkv = given;
+    const Kernel& kd =
+        attention_kernel(ctx, op, "attention_backward_delta", pd, r.D, params != nullptr);
     const std::size_t delta_local = std::min<std::size_t>(64, kd.max_work_group_size);
     ctx.launch(kd, Range(round_up(static_cast<std::size_t>(r.Tq), delta_local), BH),
                Range(delta_local, 1), out, d_out, ws.delta, r.H, r.Tq, r.o.offset, r.o.token_stride,
                r.o.batch_stride);
 
-    const Kernel& kq = attention_kernel(ctx, op, "attention_backward_dq", p, r.D);
-    ctx.launch(kq, blocks(r.Tq, p.rows, p.work_group, BH), Range(p.work_group, 1), q, k, v, mask,
-               d_out, lse, ws.delta, d_q, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
-               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
-               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
-               has_mask, r.scale);
+    const Kernel& kq =
+        attention_kernel(ctx, op, "attention_backward_dq", pq, r.D, params != nullptr);
+    ctx.launch(kq, blocks(r.Tq, pq.rows * pq.row_vecs, pq.work_group, BH), Range(pq.work_group, 1),
+               q, k, v, mask, d_out, lse, ws.delta, d_q, r.H, r.Tq, r.Tk, r.q.offset,
+               r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride,
+               r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride,
+               r.o.batch_stride, has_mask, r.scale);
 
-    const Kernel& kkv = attention_kernel(ctx, op, "attention_backward_dkv", p, r.D);
-    ctx.launch(kkv, blocks(r.Tk, p.key_rows, p.work_group, BH), Range(p.work_group, 1), q, k, v,
-               mask, d_out, lse, ws.delta, d_k, d_v, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
-               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
-               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
-               has_mask, r.scale);
+    const Kernel& kkv =
+        attention_kernel(ctx, op, "attention_backward_dkv", pkv, r.D, params != nullptr);
+    ctx.launch(kkv, blocks(r.Tk, pkv.key_rows * pkv.key_vecs, pkv.work_group, BH),
+               Range(pkv.work_group, 1), q, k, v, mask, d_out, lse, ws.delta, d_k, d_v, r.H, r.Tq,
+               r.Tk, r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride,
+               r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset,
+               r.o.token_stride, r.o.batch_stride, has_mask, r.scale);
 }
 
 } // namespace gcray::ops
