@@ -34,9 +34,13 @@ using namespace gcray;
 namespace {
 
 const char* kUsage = "usage: bench_attention [--heads N] [--seqs 64,128,...] [--dims 32,64]\n"
-                     "                       [--no-backward] [--fused-only] [common options]\n"
-                     "       --params rows,keys,key_rows,queries,work_group,use_local,d_unroll\n"
-                     "Fused attention vs GEMM+softmax+GEMM (ours and OpenBLAS), one run.\n";
+                     "                       [--rounds N] [--no-backward] [--fused-only]\n"
+                     "                       [common options]\n"
+                     "       --params rows,keys,key_rows,queries,work_group,use_local,d_unroll,\n"
+                     "                row_vecs,key_vecs   (kernel tunables, see attention.hpp)\n"
+                     "Fused attention vs GEMM+softmax+GEMM (ours and OpenBLAS), one run. Each\n"
+                     "implementation is timed in N interleaved rounds (default 3) of --reps\n"
+                     "repetitions; the best round's median is reported.\n";
 
 struct BenchShape {
     int B = 1, H = 4, T = 0, D = 0;
@@ -301,6 +305,7 @@ int main(int argc, char** argv) {
         seqs = {128, 512};
     int heads = 4;
     bool backward = true, peers = true;
+    int rounds = 3;
     std::optional<ops::AttentionParams> custom;
     for (std::size_t i = 0; i < o.rest.size(); ++i) {
         const std::string& a = o.rest[i];
@@ -313,13 +318,15 @@ int main(int argc, char** argv) {
             dims = parse_list(o.rest[++i]);
         else if (a == "--params" && has_value) {
             const std::vector<int> v = parse_list(o.rest[++i]);
-            if (v.size() != 7) {
-                std::fprintf(stderr, "--params needs 7 values\n%s", kUsage);
+            if (v.size() != 9) {
+                std::fprintf(stderr, "--params needs 9 values\n%s", kUsage);
                 return 1;
             }
-            custom = ops::AttentionParams{v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+            custom = ops::AttentionParams{v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8]};
         } else if (a == "--no-backward") {
             backward = false;
+        } else if (a == "--rounds" && has_value) {
+            rounds = std::max(1, std::atoi(o.rest[++i].c_str()));
         } else if (a == "--fused-only") {
             peers = false;
         } else {
@@ -336,10 +343,13 @@ int main(int argc, char** argv) {
 #endif
         const ops::AttentionParams params =
             custom ? *custom : ops::attention_default_params(ctx.device());
-        std::printf("# fused params: rows %d keys %d key_rows %d queries %d work_group %d "
-                    "local %d d_unroll %d; reps %d (median), warmup %d\n",
-                    params.rows, params.keys, params.key_rows, params.queries, params.work_group,
-                    params.use_local, params.d_unroll, o.reps, o.warmup);
+        std::printf(
+            "# fused params: rows %d keys %d key_rows %d queries %d work_group %d "
+            "local %d d_unroll %d row_vecs %d key_vecs %d; best of %d rounds of the median of "
+            "%d reps, warmup %d\n",
+            params.rows, params.keys, params.key_rows, params.queries, params.work_group,
+            params.use_local, params.d_unroll, params.row_vecs, params.key_vecs, rounds, o.reps,
+            o.warmup);
         bench::Csv csv(o.csv, "pass,batch,heads,seq,head_dim,impl,median_ms,gflops,"
                               "fused_speedup,max_abs_diff_vs_openblas");
 
@@ -381,11 +391,21 @@ int main(int argc, char** argv) {
                 auto fused_forward = [&] {
                     ops::attention_forward(ctx, desc, q, k, v, nullptr, out, lse, &params);
                 };
+                ops::AttentionWorkspace ws;
+                auto fused_backward = [&] {
+                    ops::attention_backward(ctx, desc, q, k, v, nullptr, out, lse, d_out, dq, dk,
+                                            dv, ws, &params);
+                };
+                auto grads_error = [&](const std::vector<float>& gq, const std::vector<float>& gk,
+                                       const std::vector<float>& gv) {
+                    return std::max({max_abs_diff(gq, ref_dq), max_abs_diff(gk, ref_dk),
+                                     max_abs_diff(gv, ref_dv)});
+                };
                 fused_forward();
                 const double fused_err = max_abs_diff(ctx.read<float>(out), ref_out);
-                const bench::Timing fused =
-                    bench::time_device(ctx, fused_forward, o.warmup, o.reps);
-                report(csv, s, {"fwd", "fused", fused, s.fwd_flops(), fused.median_ms, fused_err});
+                fused_backward();
+                const double fused_berr =
+                    grads_error(ctx.read<float>(dq), ctx.read<float>(dk), ctx.read<float>(dv));
 #if GCRAY_BENCH_OUR_COMPOSITION
                 const std::int64_t H64 = s.H, T64 = T, D64 = D;
                 DeviceComposition comp{s,
@@ -399,61 +419,82 @@ int main(int argc, char** argv) {
                 auto comp_read = [&](const Tensor& t) {
                     return tokens_from_heads(ctx.read<float>(t), s);
                 };
+                double comp_err = 0, comp_berr = 0;
                 if (peers) {
                     comp.forward(ctx, q, k, v);
-                    const double comp_err = max_abs_diff(comp_read(comp.out_hm), ref_out);
-                    const bench::Timing ours = bench::time_device(
-                        ctx, [&] { comp.forward(ctx, q, k, v); }, o.warmup, o.reps);
-                    report(
-                        csv, s,
-                        {"fwd", "ours_composed", ours, s.fwd_flops(), fused.median_ms, comp_err});
+                    comp_err = max_abs_diff(comp_read(comp.out_hm), ref_out);
+                    comp.backward(ctx, q, k, v, d_out);
+                    comp_berr = grads_error(comp_read(comp.dq_hm), comp_read(comp.dk_hm),
+                                            comp_read(comp.dv_hm));
                 }
 #endif
+
+                // Rounds of all implementations back to back, keeping each one's best median:
+                // the machine is shared, and interleaving exposes all of them to the same load.
+                // Each backward reuses what its own forward saved (lse; P for the compositions).
+                bench::Timing fwd[3], bwd[3]; // fused, ours, OpenBLAS
+                for (bench::Timing* t : {fwd, bwd})
+                    for (int i = 0; i < 3; ++i)
+                        t[i].median_ms = INFINITY;
+                auto keep_best = [](bench::Timing& best, const bench::Timing& t) {
+                    if (t.median_ms < best.median_ms)
+                        best = t;
+                };
+                for (int round = 0; round < rounds; ++round) {
+                    keep_best(fwd[0], bench::time_device(ctx, fused_forward, o.warmup, o.reps));
+                    if (backward)
+                        keep_best(bwd[0],
+                                  bench::time_device(ctx, fused_backward, o.warmup, o.reps));
+                    if (!peers)
+                        continue;
+#if GCRAY_BENCH_OUR_COMPOSITION
+                    keep_best(fwd[1],
+                              bench::time_device(
+                                  ctx, [&] { comp.forward(ctx, q, k, v); }, o.warmup, o.reps));
+                    if (backward)
+                        keep_best(bwd[1], bench::time_device(
+                                              ctx, [&] { comp.backward(ctx, q, k, v, d_out); },
+                                              o.warmup, o.reps));
+#endif
+                    keep_best(
+                        fwd[2],
+                        bench::time_host(
+                            [&] { host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); },
+                            o.warmup, o.reps));
+                    if (backward)
+                        keep_best(bwd[2], bench::time_host(
+                                              [&] {
+                                                  host.backward(hq.data(), hk.data(), hv.data(),
+                                                                hdo.data(), ref_dq.data(),
+                                                                ref_dk.data(), ref_dv.data());
+                                              },
+                                              o.warmup, o.reps));
+                }
+
+                const double bflops = 2.0 * s.fwd_flops();
+                report(csv, s,
+                       {"fwd", "fused", fwd[0], s.fwd_flops(), fwd[0].median_ms, fused_err});
                 if (peers) {
-                    const bench::Timing blas = bench::time_host(
-                        [&] { host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); },
-                        o.warmup, o.reps);
+#if GCRAY_BENCH_OUR_COMPOSITION
                     report(csv, s,
-                           {"fwd", "openblas_composed", blas, s.fwd_flops(), fused.median_ms, -1});
+                           {"fwd", "ours_composed", fwd[1], s.fwd_flops(), fwd[0].median_ms,
+                            comp_err});
+#endif
+                    report(
+                        csv, s,
+                        {"fwd", "openblas_composed", fwd[2], s.fwd_flops(), fwd[0].median_ms, -1});
                 }
                 if (!backward)
                     continue;
-
-                ops::AttentionWorkspace ws;
-                auto fused_backward = [&] {
-                    ops::attention_backward(ctx, desc, q, k, v, nullptr, out, lse, d_out, dq, dk,
-                                            dv, ws, &params);
-                };
-                fused_forward();
-                fused_backward();
-                const double fused_berr = std::max({max_abs_diff(ctx.read<float>(dq), ref_dq),
-                                                    max_abs_diff(ctx.read<float>(dk), ref_dk),
-                                                    max_abs_diff(ctx.read<float>(dv), ref_dv)});
-                const bench::Timing fused_b =
-                    bench::time_device(ctx, fused_backward, o.warmup, o.reps);
-                const double bflops = 2.0 * s.fwd_flops();
-                report(csv, s, {"bwd", "fused", fused_b, bflops, fused_b.median_ms, fused_berr});
-                if (!peers)
-                    continue;
+                report(csv, s, {"bwd", "fused", bwd[0], bflops, bwd[0].median_ms, fused_berr});
+                if (peers) {
 #if GCRAY_BENCH_OUR_COMPOSITION
-                comp.forward(ctx, q, k, v);
-                comp.backward(ctx, q, k, v, d_out);
-                const double comp_berr = std::max({max_abs_diff(comp_read(comp.dq_hm), ref_dq),
-                                                   max_abs_diff(comp_read(comp.dk_hm), ref_dk),
-                                                   max_abs_diff(comp_read(comp.dv_hm), ref_dv)});
-                const bench::Timing ours_b = bench::time_device(
-                    ctx, [&] { comp.backward(ctx, q, k, v, d_out); }, o.warmup, o.reps);
-                report(csv, s,
-                       {"bwd", "ours_composed", ours_b, bflops, fused_b.median_ms, comp_berr});
+                    report(csv, s,
+                           {"bwd", "ours_composed", bwd[1], bflops, bwd[0].median_ms, comp_berr});
 #endif
-                host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); // P for backward
-                const bench::Timing blas_b = bench::time_host(
-                    [&] {
-                        host.backward(hq.data(), hk.data(), hv.data(), hdo.data(), ref_dq.data(),
-                                      ref_dk.data(), ref_dv.data());
-                    },
-                    o.warmup, o.reps);
-                report(csv, s, {"bwd", "openblas_composed", blas_b, bflops, fused_b.median_ms, -1});
+                    report(csv, s,
+                           {"bwd", "openblas_composed", bwd[2], bflops, bwd[0].median_ms, -1});
+                }
             }
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_attention: %s\n", e.what());
