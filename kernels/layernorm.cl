@@ -17,6 +17,13 @@
 #define LN_VEC 8 // floats per vector load along the row: 1, 2, 4, 8 or 16
 #endif
 
+#ifndef LN_PG_LY
+#define LN_PG_LY 1 // parameter gradients: block slices per work-group (1 = no barrier)
+#endif
+#ifndef LN_PG_LX
+#define LN_PG_LX 64 // parameter gradients: work-items along the columns per work-group
+#endif
+
 #define LN_CAT_(a, b) a##b
 #define LN_CAT(a, b) LN_CAT_(a, b)
 #if LN_VEC == 1
@@ -184,34 +191,64 @@ __kernel void layernorm_backward(__global float* dx,                   // [R, C]
     }
 }
 
-// dgamma += sum over blocks of the dy * xhat partials, dbeta += the same for dy, summing blocks
-// in order 0, 1, ... One work-item per LN_VEC columns.
+// dgamma += sum over blocks of the dy * xhat partials, dbeta += the same for dy. Work-item
+// (x, y) of a (LN_PG_LX, LN_PG_LY) group owns LN_VEC columns and adds blocks y, y + LN_PG_LY, ...
+// in order; the LN_PG_LY slices are then added in order 0, 1, ... (GPUs need the slices: a few
+// hundred blocks summed by one thread each would serialise on memory latency).
 __kernel void layernorm_param_grads(__global float* restrict dgamma,        // [C] accumulated
                                     __global float* restrict dbeta,         // [C] accumulated
                                     __global const float* restrict partial, // [2, nblocks, C]
                                     const int nblocks, const int C) {
+#if LN_PG_LY > 1
+    __local floatv red_g[LN_PG_LY][LN_PG_LX], red_b[LN_PG_LY][LN_PG_LX];
+#endif
     const int c0 = get_global_id(0) * LN_VEC;
-    if (c0 >= C)
-        return;
+    const int ly = get_local_id(1);
     __global const float* pg = partial;
     __global const float* pb = partial + (size_t)nblocks * C;
-    if (c0 + LN_VEC <= C) {
-        floatv sg = 0.f, sb = 0.f;
-        for (int b = 0; b < nblocks; ++b) {
+    const int full = c0 + LN_VEC <= C;
+    floatv sg = 0.f, sb = 0.f;
+    if (full) {
+        for (int b = ly; b < nblocks; b += LN_PG_LY) {
             sg += LOADV(pg + (size_t)b * C + c0);
             sb += LOADV(pb + (size_t)b * C + c0);
         }
+    } else if (c0 < C) {
+        // The last partial vector: through private arrays (no run-time vector indexing).
+        float ag[LN_VEC], ab[LN_VEC];
+        for (int j = 0; j < LN_VEC; ++j)
+            ag[j] = ab[j] = 0.f;
+        for (int b = ly; b < nblocks; b += LN_PG_LY)
+            for (int j = 0; c0 + j < C; ++j) {
+                ag[j] += pg[(size_t)b * C + c0 + j];
+                ab[j] += pb[(size_t)b * C + c0 + j];
+            }
+        sg = LOADV(ag);
+        sb = LOADV(ab);
+    }
+#if LN_PG_LY > 1
+    // Every work-item reaches the barrier, including those past the last column.
+    const int lx = get_local_id(0);
+    red_g[ly][lx] = sg;
+    red_b[ly][lx] = sb;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    if (ly != 0)
+        return;
+    for (int s = 1; s < LN_PG_LY; ++s) {
+        sg += red_g[s][lx];
+        sb += red_b[s][lx];
+    }
+#endif
+    if (full) {
         STOREV(LOADV(dgamma + c0) + sg, dgamma + c0);
         STOREV(LOADV(dbeta + c0) + sb, dbeta + c0);
-    } else {
-        for (int c = c0; c < C; ++c) {
-            float sg = 0.f, sb = 0.f;
-            for (int b = 0; b < nblocks; ++b) {
-                sg += pg[(size_t)b * C + c];
-                sb += pb[(size_t)b * C + c];
-            }
-            dgamma[c] += sg;
-            dbeta[c] += sb;
+    } else if (c0 < C) {
+        float ag[LN_VEC], ab[LN_VEC];
+        STOREV(sg, ag);
+        STOREV(sb, ab);
+        for (int j = 0; c0 + j < C; ++j) {
+            dgamma[c0 + j] += ag[j];
+            dbeta[c0 + j] += ab[j];
         }
     }
 }

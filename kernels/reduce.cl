@@ -103,8 +103,8 @@ __kernel void column_sum(__global float* out,               // [C] accumulated
 // Sum (squares == 0) or sum of squares (squares == 1) of in[begin, end). Each work-item adds its
 // vectors in blocks of RD_BLOCK into a block sum before adding that to its total: the rounding
 // error then grows with n / RD_BLOCK + RD_BLOCK terms instead of n, at no extra memory traffic.
-inline float chunk_sum(__global const float* restrict in, const int begin, const int end,
-                       const int squares) {
+float chunk_sum(__global const float* restrict in, const int begin, const int end,
+                const int squares) {
     const int t = get_local_id(0);
     floatv acc = 0.f;
     float tail = 0.f;

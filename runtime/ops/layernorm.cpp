@@ -26,6 +26,10 @@ void check_params(const LayerNormParams& p, const DeviceInfo& d, const char* op)
                               std::to_string(p.vec));
     if (p.rows_per_group < 1 || p.blocks < 1)
         throw InvalidArgument(std::string(op) + ": rows_per_group and blocks must be >= 1");
+    if (!is_pow2(p.grads_ly) || static_cast<std::size_t>(32 * p.grads_ly) > d.max_work_group_size)
+        throw InvalidArgument(std::string(op) + ": grads_ly " + std::to_string(p.grads_ly) +
+                              " must be a power of two with 32 * grads_ly within the work-group "
+                              "limit");
 }
 
 void check_shape(int rows, int cols, const char* op) {
@@ -38,8 +42,18 @@ void check_shape(int rows, int cols, const char* op) {
                               " elements exceed the 32-bit index range of the kernel");
 }
 
-std::vector<std::string> defines(const LayerNormParams& p) {
-    return Defines().set("LN_LOCAL", p.row_local).set("LN_VEC", p.vec).list();
+// Columns per parameter-gradient group: 64 without slices, 32 (a warp) with them.
+int grads_lx(const LayerNormParams& p) {
+    return p.grads_ly > 1 ? 32 : 64;
+}
+
+std::vector<std::string> defines(const LayerNormParams& p, int row_local) {
+    return Defines()
+        .set("LN_LOCAL", row_local)
+        .set("LN_VEC", p.vec)
+        .set("LN_PG_LY", p.grads_ly)
+        .set("LN_PG_LX", grads_lx(p))
+        .list();
 }
 
 // Rows per backward block: as few blocks as give every compute unit work, at most p.blocks.
@@ -53,17 +67,27 @@ int block_count(const LayerNormParams& p, int rows) {
 
 } // namespace
 
+int layernorm_row_local(const LayerNormParams& p, int cols) {
+    if (p.row_local <= 32)
+        return p.row_local;
+    const int vectors = (std::max(cols, 1) + p.vec - 1) / p.vec;
+    int need = 32;
+    while (need < vectors && need < p.row_local)
+        need *= 2;
+    return std::min(need, p.row_local);
+}
+
 LayerNormParams layernorm_params(const DeviceInfo& d) {
     // CPUs: one work-item per row with wide vectors (PoCL runs a work-group as one thread, so
     // barriers buy nothing); GPUs: a work-group per row with a local-memory tree.
-    const LayerNormParams cpu{1, 8, 4, 32};
-    const LayerNormParams gpu{128, 4, 1, 512};
+    const LayerNormParams cpu{1, 8, 4, 32, 1};
+    const LayerNormParams gpu{128, 4, 1, 512, 8};
     return lookup_defaults<LayerNormParams>(d,
                                             {
                                                 {"pocl", "", "", cpu},
-                                                {"pocl", "avx512", "", {1, 16, 4, 32}},
+                                                {"pocl", "avx512", "", {1, 16, 4, 32, 1}},
                                                 {"nvidia", "", "", gpu},
-                                                {"amd", "", "", {256, 4, 1, 512}},
+                                                {"amd", "", "", {256, 4, 1, 512, 8}},
                                                 {"intel", "", "", gpu},
                                             },
                                             d.is_cpu() ? cpu : gpu);
@@ -92,10 +116,10 @@ void layernorm_forward(Context& ctx, const Tensor& out, const Tensor& mean, cons
     require_elements(x, n, DType::f32, op, "x");
     require_elements(gamma, c, DType::f32, op, "gamma");
     require_elements(beta, c, DType::f32, op, "beta");
-    const auto local = static_cast<std::size_t>(p.row_local);
-    const std::size_t group_rows =
-        p.row_local == 1 ? static_cast<std::size_t>(p.rows_per_group) : 1;
-    ctx.launch(ctx.kernel("layernorm", "layernorm_forward", defines(p)), Range(local, r),
+    const int row_local = layernorm_row_local(p, cols);
+    const auto local = static_cast<std::size_t>(row_local);
+    const std::size_t group_rows = row_local == 1 ? static_cast<std::size_t>(p.rows_per_group) : 1;
+    ctx.launch(ctx.kernel("layernorm", "layernorm_forward", defines(p, row_local)), Range(local, r),
                Range(local, group_rows), out, mean, rstd, x, gamma, beta, rows, cols, eps);
 }
 
@@ -138,19 +162,21 @@ void layernorm_backward(Context& ctx, const Tensor& dx, const Tensor& dgamma, co
     require_elements(gamma, c, DType::f32, op, "gamma");
     if (rows == 0)
         return; // nothing to add to dgamma, dbeta
-    const auto defs = defines(p);
+    const int row_local = layernorm_row_local(p, cols);
+    const auto defs = defines(p, row_local);
     const int rpb = rows_per_block(p, rows);
     const int nblocks = block_count(p, rows);
-    const auto local = static_cast<std::size_t>(p.row_local);
+    const auto local = static_cast<std::size_t>(row_local);
     ctx.launch(ctx.kernel("layernorm", "layernorm_backward", defs),
                Range(local, static_cast<std::size_t>(nblocks)), Range(local, 1), dx, workspace, dy,
                x, mean, rstd, gamma, rows, cols, rpb);
-    // A fixed local size: PoCL specialises a kernel for every local size it sees.
-    const std::size_t col_items =
-        (c + static_cast<std::size_t>(p.vec) - 1) / static_cast<std::size_t>(p.vec);
-    const std::size_t group = std::min<std::size_t>(64, ctx.device().max_work_group_size);
-    ctx.launch(ctx.kernel("layernorm", "layernorm_param_grads", defs), Range(col_items),
-               Range(group), dgamma, dbeta, workspace, nblocks, cols);
+    // Fixed local sizes: PoCL specialises a kernel for every local size it sees.
+    const auto vec = static_cast<std::size_t>(p.vec);
+    const auto lx = static_cast<std::size_t>(grads_lx(p)),
+               ly = static_cast<std::size_t>(p.grads_ly);
+    ctx.launch(ctx.kernel("layernorm", "layernorm_param_grads", defs),
+               Range((c + vec - 1) / vec, ly), Range(lx, ly), dgamma, dbeta, workspace, nblocks,
+               cols);
 }
 
 } // namespace gcray::ops

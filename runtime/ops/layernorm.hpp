@@ -14,10 +14,14 @@ struct LayerNormParams {
     int vec = 8;            // floats per vector load: 1, 2, 4, 8 or 16
     int rows_per_group = 4; // forward with row_local == 1: rows (one per work-item) per group
     int blocks = 32;        // backward: at most this many row blocks with their own partial sums
+    int grads_ly = 1;       // backward: block slices per group summing dgamma, dbeta (GPUs: 8)
 };
 
 // This device's defaults (vendor -> architecture -> device lookup).
 LayerNormParams layernorm_params(const DeviceInfo& d);
+// The work-items per row a launch uses for rows of `cols`: row_local, but no wider than the
+// row's vectors need (at least 32, a warp), so short rows do not idle most of a work-group.
+int layernorm_row_local(const LayerNormParams& params, int cols);
 
 // out[r, :] = (x[r, :] - mean[r]) * rstd[r] * gamma + beta with rstd = 1 / sqrt(var + eps), the
 // biased variance. out may alias x.

@@ -3,6 +3,7 @@
 
 #include "runtime/tunables.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <string>
@@ -37,20 +38,30 @@ void check(const SoftmaxParams& p, const DeviceInfo& d, int rows, int cols, floa
         throw InvalidArgument(std::string(op) + ": rows_per_group must be >= 1");
 }
 
-const Kernel& kernel(Context& ctx, const char* name, const SoftmaxParams& p) {
+const Kernel& kernel(Context& ctx, const char* name, const SoftmaxParams& p, int row_local) {
     return ctx.kernel("softmax", name,
-                      Defines().set("SM_LOCAL", p.row_local).set("SM_VEC", p.vec).list());
+                      Defines().set("SM_LOCAL", row_local).set("SM_VEC", p.vec).list());
 }
 
-Range global_range(const SoftmaxParams& p, int rows) {
-    return Range(static_cast<std::size_t>(p.row_local), static_cast<std::size_t>(rows));
+Range global_range(int row_local, int rows) {
+    return Range(static_cast<std::size_t>(row_local), static_cast<std::size_t>(rows));
 }
-Range local_range(const SoftmaxParams& p) {
-    return Range(static_cast<std::size_t>(p.row_local),
-                 p.row_local == 1 ? static_cast<std::size_t>(p.rows_per_group) : 1);
+Range local_range(const SoftmaxParams& p, int row_local) {
+    return Range(static_cast<std::size_t>(row_local),
+                 row_local == 1 ? static_cast<std::size_t>(p.rows_per_group) : 1);
 }
 
 } // namespace
+
+int softmax_row_local(const SoftmaxParams& p, int cols) {
+    if (p.row_local <= 32)
+        return p.row_local;
+    const int vectors = (std::max(cols, 1) + p.vec - 1) / p.vec;
+    int need = 32;
+    while (need < vectors && need < p.row_local)
+        need *= 2;
+    return std::min(need, p.row_local);
+}
 
 SoftmaxParams softmax_params(const DeviceInfo& d) {
     const SoftmaxParams cpu{1, 8, 4};
@@ -78,8 +89,9 @@ void softmax_forward(Context& ctx, const Tensor& out, const Tensor& in, int rows
     const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
     require_elements(out, n, DType::f32, op, "out");
     require_elements(in, n, DType::f32, op, "in");
-    ctx.launch(kernel(ctx, "softmax_forward", p), global_range(p, rows), local_range(p), out, in,
-               rows, cols, scale);
+    const int row_local = softmax_row_local(p, cols);
+    ctx.launch(kernel(ctx, "softmax_forward", p, row_local), global_range(row_local, rows),
+               local_range(p, row_local), out, in, rows, cols, scale);
 }
 
 void softmax_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, const Tensor& out,
@@ -95,8 +107,9 @@ void softmax_backward(Context& ctx, const Tensor& d_in, const Tensor& d_out, con
     require_elements(d_in, n, DType::f32, op, "d_in");
     require_elements(d_out, n, DType::f32, op, "d_out");
     require_elements(out, n, DType::f32, op, "out");
-    ctx.launch(kernel(ctx, "softmax_backward", p), global_range(p, rows), local_range(p), d_in,
-               d_out, out, rows, cols, scale);
+    const int row_local = softmax_row_local(p, cols);
+    ctx.launch(kernel(ctx, "softmax_backward", p, row_local), global_range(row_local, rows),
+               local_range(p, row_local), d_in, d_out, out, rows, cols, scale);
 }
 
 } // namespace gcray::ops

@@ -14,6 +14,9 @@ struct SoftmaxParams {
 
 // This device's defaults (vendor -> architecture -> device lookup).
 SoftmaxParams softmax_params(const DeviceInfo& d);
+// The work-items per row a launch uses for rows of `cols`: row_local, but no wider than the
+// row's vectors need (at least 32, a warp), so short rows do not idle most of a work-group.
+int softmax_row_local(const SoftmaxParams& params, int cols);
 
 // Row-wise over a [rows, cols] row-major matrix: out[r, :] = softmax(scale * in[r, :]). out may
 // alias in. The row maximum is subtracted first; -inf entries give 0 and a row of only -inf gives

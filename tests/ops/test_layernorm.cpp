@@ -128,8 +128,9 @@ ops::LayerNormParams config_params(int which) {
     if (which == 0)
         return ops::layernorm_params(test::context().device());
     if (which == 1)
-        return {32, 4, 1, 8}; // GPU style: a work-group per row, local-memory tree reduction
-    return {4, 1, 1, 5};      // scalar loads, a small tree, few backward blocks
+        return {64, 4, 1, 8, 4}; // GPU style: a work-group per row (32 or 64 work-items by
+                                 // row length), local-memory trees, sliced dgamma/dbeta sums
+    return {4, 1, 1, 5, 2};      // scalar loads, a small tree, few backward blocks
 }
 
 class LayerNorm : public ::testing::TestWithParam<int> {};
