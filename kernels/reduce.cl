@@ -161,17 +161,24 @@ __kernel void flat_partials(__global float* restrict partial, // [groups]
         partial[g] = s;
 }
 
-// Stage 2, one work-item: out[0] = alpha * (partial[0] + partial[1] + ...) (+ out[0] when
-// accumulate != 0).
+// Stage 2, one work-group of RD_LOCAL work-items: work-item t adds partials t, t + RD_LOCAL, ...
+// in order, then the fixed tree adds those; out[0] = alpha * total (+ out[0] when accumulate).
+// (One work-item adding a few hundred partials alone would wait on each load in turn on a GPU.)
 __kernel void flat_finish(__global float* restrict out,           // [1]
                           __global const float* restrict partial, // [groups]
                           const int groups, const float alpha, const int accumulate) {
-    if (get_global_id(0) != 0)
-        return;
+#if RD_LOCAL > 1
+    __local float red[RD_LOCAL];
+#endif
+    const int t = get_local_id(0);
     float s = 0.f;
-    for (int g = 0; g < groups; ++g)
+    for (int g = t; g < groups; g += RD_LOCAL)
         s += partial[g];
-    out[0] = alpha * s + (accumulate ? out[0] : 0.f);
+#if RD_LOCAL > 1
+    s = group_sum(s, red);
+#endif
+    if (t == 0)
+        out[0] = alpha * s + (accumulate ? out[0] : 0.f);
 }
 
 // factor[0] = min(1, max_norm / (sqrt(sumsq[0]) + 1e-6)): the gradient-clipping factor that AdamW

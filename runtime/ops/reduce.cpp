@@ -68,8 +68,8 @@ void flat_reduce(Context& ctx, const Tensor& out, const Tensor& in, const Tensor
         ctx.launch(ctx.kernel("reduce", "flat_partials", defs), Range(groups * local), Range(local),
                    workspace, in, static_cast<int>(n), static_cast<int>(chunk),
                    static_cast<int>(groups), squares);
-    ctx.launch(ctx.kernel("reduce", "flat_finish", defs), Range(1), Range(1), out, workspace,
-               static_cast<int>(groups), alpha, accumulate ? 1 : 0);
+    ctx.launch(ctx.kernel("reduce", "flat_finish", defs), Range(local), Range(local), out,
+               workspace, static_cast<int>(groups), alpha, accumulate ? 1 : 0);
 }
 
 } // namespace
