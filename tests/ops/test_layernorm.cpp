@@ -19,8 +19,17 @@ namespace {
 struct Shape2 {
     int rows, cols;
 };
-const std::vector<Shape2> kShapes = {{1, 1},    {1, 768}, {3, 5},    {3, 129},   {37, 1},  {37, 64},
-                                     {37, 129}, {257, 5}, {257, 64}, {257, 768}, {64, 100}};
+// Every R in {1, 3, 37, 257} with every C in {1, 5, 64, 129, 768}, plus longer rows.
+std::vector<Shape2> all_shapes() {
+    std::vector<Shape2> v;
+    for (const int r : {1, 3, 37, 257})
+        for (const int c : {1, 5, 64, 129, 768})
+            v.push_back({r, c});
+    for (const Shape2 s : std::vector<Shape2>{{64, 100}, {5, 1031}})
+        v.push_back(s);
+    return v;
+}
+const std::vector<Shape2> kShapes = all_shapes();
 
 struct Reference {
     std::vector<double> out, mean, rstd;

@@ -19,9 +19,17 @@ namespace {
 struct Shape2 {
     int rows, cols;
 };
-const std::vector<Shape2> kShapes = {{1, 1},    {1, 768},   {3, 5},    {3, 129},
-                                     {37, 1},   {37, 64},   {37, 129}, {257, 5},
-                                     {257, 64}, {257, 768}, {16, 2049}};
+// Every R in {1, 3, 37, 257} with every C in {1, 5, 64, 129, 768}, plus longer rows.
+std::vector<Shape2> all_shapes() {
+    std::vector<Shape2> v;
+    for (const int r : {1, 3, 37, 257})
+        for (const int c : {1, 5, 64, 129, 768})
+            v.push_back({r, c});
+    for (const Shape2 s : std::vector<Shape2>{{16, 2049}, {5, 1031}})
+        v.push_back(s);
+    return v;
+}
+const std::vector<Shape2> kShapes = all_shapes();
 
 std::vector<double> host_forward(const std::vector<float>& in, int rows, int cols, double scale) {
     std::vector<double> out(in.size());
