@@ -7,7 +7,11 @@
 #include <cblas.h>
 #include <clblast.h>
 
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -21,7 +25,9 @@ namespace {
 const char* kUsage = "usage: bench_gemm [options]\n"
                      "  Times C = A*B (f32, row-major) with our kernels, OpenBLAS cblas_sgemm and\n"
                      "  CLBlast Gemm. --rounds N (default 3): timing blocks per implementation,\n"
-                     "  interleaved, so slow phases of a shared machine hit all three alike.\n";
+                     "  interleaved, so slow phases of a shared machine hit all three alike.\n"
+                     "  'others': share of the machine's CPUs that other processes used while the\n"
+                     "  row was timed (rows with a large share are not comparable in GF/s).\n";
 
 struct Case {
     int M, N, K;
@@ -46,6 +52,40 @@ double normalised_error(const std::vector<float>& got, const std::vector<float>&
         scale = std::max(scale, static_cast<double>(std::fabs(ref[i])));
     }
     return err / scale;
+}
+
+// CPU seconds used by the whole machine (from /proc/stat) and by this process, so each row can
+// say how busy other programs kept the machine while it was timed.
+struct CpuSnapshot {
+    double machine_busy_s = 0, self_s = 0, wall_s = 0;
+};
+
+CpuSnapshot cpu_snapshot() {
+    CpuSnapshot c;
+    if (std::FILE* f = std::fopen("/proc/stat", "r")) {
+        unsigned long long v[8] = {};
+        if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
+                        &v[3], &v[4], &v[5], &v[6], &v[7]) == 8) {
+            const double hz = static_cast<double>(sysconf(_SC_CLK_TCK));
+            const unsigned long long busy = v[0] + v[1] + v[2] + v[5] + v[6] + v[7];
+            c.machine_busy_s = static_cast<double>(busy) / hz;
+        }
+        std::fclose(f);
+    }
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    c.self_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+               1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    c.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    return c;
+}
+
+// Share of the machine's CPUs other processes used between two snapshots, in percent.
+double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
+    const double cpus = static_cast<double>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
+    const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
+    return std::max(0.0, 100.0 * others / ((b.wall_s - a.wall_s) * cpus));
 }
 
 double median(std::vector<double> v) {
@@ -95,10 +135,11 @@ int main(int argc, char** argv) {
                      {1024, 1024, 1024, false, false, "square"},
                      {512, 384, 128, false, false, "model"}};
 
-        bench::Csv csv(opt.csv, "kind,M,N,K,trans,impl,median_ms,gflops,ours_gflops_over_impl");
-        std::printf("%-6s %5s %5s %5s %2s | %9s %7s | %9s %7s | %9s %7s | %8s %8s\n", "kind", "M",
-                    "N", "K", "op", "ours ms", "GF/s", "oblas ms", "GF/s", "clblast", "GF/s",
-                    "ours/ob", "ours/clb");
+        bench::Csv csv(
+            opt.csv, "kind,M,N,K,trans,impl,median_ms,gflops,ours_gflops_over_impl,others_cpu_pct");
+        std::printf("%-6s %5s %5s %5s %2s | %9s %7s | %9s %7s | %9s %7s | %8s %8s | %6s\n", "kind",
+                    "M", "N", "K", "op", "ours ms", "GF/s", "oblas ms", "GF/s", "clblast", "GF/s",
+                    "ours/ob", "ours/clb", "others");
         for (const Case& c : cases) {
             const int a_rows = c.ta ? c.K : c.M, a_cols = c.ta ? c.M : c.K;
             const int b_rows = c.tb ? c.N : c.K, b_cols = c.tb ? c.K : c.N;
@@ -144,6 +185,13 @@ int main(int argc, char** argv) {
             ours();
             clblast_gemm();
             ctx.finish();
+            // CLBlast takes seconds per call at the larger sizes here: time it fewer times.
+            const bench::Timing probe = bench::time_device(ctx, clblast_gemm, 0, 1);
+            const int clb_reps =
+                probe.median_ms > 300
+                    ? std::max(1, std::min(opt.reps, static_cast<int>(1000 / probe.median_ms)))
+                    : opt.reps;
+            const int clb_warmup = probe.median_ms > 300 ? 0 : opt.warmup;
             const double err_ours = normalised_error(ctx.read<float>(tc), ref);
             const double err_clb = normalised_error(ctx.read<float>(tc2), ref);
             const double tol = 1e-5 * std::sqrt(static_cast<double>(c.K)) + 1e-6;
@@ -156,29 +204,31 @@ int main(int argc, char** argv) {
             }
 
             std::vector<double> t_ours, t_ob, t_clb;
+            const CpuSnapshot before = cpu_snapshot();
             for (int r = 0; r < rounds; ++r) {
                 const bench::Timing a = bench::time_device(ctx, ours, opt.warmup, opt.reps);
                 const bench::Timing b = bench::time_host(openblas, opt.warmup, opt.reps);
-                const bench::Timing e = bench::time_device(ctx, clblast_gemm, opt.warmup, opt.reps);
+                const bench::Timing e = bench::time_device(ctx, clblast_gemm, clb_warmup, clb_reps);
                 t_ours.push_back(a.median_ms);
                 t_ob.push_back(b.median_ms);
                 t_clb.push_back(e.median_ms);
             }
+            const double others = others_percent(before, cpu_snapshot());
             const double ms_ours = median(t_ours), ms_ob = median(t_ob), ms_clb = median(t_clb);
             const double flop = 2.0 * c.M * c.N * c.K;
             auto gf = [&](double ms) { return flop / (ms * 1e6); };
             const char* op = c.ta ? (c.tb ? "TT" : "TN") : (c.tb ? "NT" : "NN");
             std::printf("%-6s %5d %5d %5d %2s | %9.3f %7.1f | %9.3f %7.1f | %9.3f %7.1f | %8.2f "
-                        "%8.2f\n",
+                        "%8.2f | %5.0f%%\n",
                         c.what, c.M, c.N, c.K, op, ms_ours, gf(ms_ours), ms_ob, gf(ms_ob), ms_clb,
-                        gf(ms_clb), ms_ob / ms_ours, ms_clb / ms_ours);
+                        gf(ms_clb), ms_ob / ms_ours, ms_clb / ms_ours, others);
             std::fflush(stdout);
             const std::vector<std::string> key = {c.what, std::to_string(c.M), std::to_string(c.N),
                                                   std::to_string(c.K), op};
             auto row = [&](const char* impl, double ms) {
                 std::vector<std::string> r = key;
                 r.insert(r.end(), {impl, bench::fmt(ms, 4), bench::fmt(gf(ms), 2),
-                                   bench::fmt(ms / ms_ours, 3)});
+                                   bench::fmt(ms / ms_ours, 3), bench::fmt(others, 0)});
                 csv.row(r);
             };
             row("ours", ms_ours);

@@ -272,6 +272,23 @@ TEST_P(GemmTransposes, RegisterKernelTileOrders) {
     }
 }
 
+// The register kernel on narrower vectors (AVX2 and SSE-class CPUs get these shapes).
+TEST_P(GemmTransposes, RegisterKernelNarrowVectors) {
+    const auto [ta, tb] = GetParam();
+    GemmDesc d = desc(29, 43, 38, ta, tb);
+    d.epilogue = GemmEpilogue::bias_gelu;
+    d.beta = 0.25f;
+    GemmParams p;
+    p.mr = 6;
+    p.vw = 8;
+    p.nv = 2;
+    check_gemm(d, true, &p);
+    p.mr = 5;
+    p.vw = 4;
+    p.nv = 3;
+    check_gemm(d, true, &p);
+}
+
 TEST_P(GemmTransposes, TiledKernelElementCopyPacking) {
     const auto [ta, tb] = GetParam();
     GemmDesc d = desc(70, 41, 35, ta, tb);
