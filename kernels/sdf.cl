@@ -48,7 +48,6 @@
 // The feature vector padded to whole vectors (the padding stays zero).
 #define SDF_KPAD (((SDF_CF + SDF_VW - 1) / SDF_VW) * SDF_VW)
 #define SDF_NV (SDF_H / SDF_VW)
-#define SDF_KMAX (SDF_KPAD > SDF_H ? SDF_KPAD : SDF_H)
 // Offset of layer l's weights (l = SDF_L is the output layer).
 #define SDF_OFF(l) ((l) == 0 ? 0 : SDF_CF * SDF_H + SDF_H + ((l)-1) * (SDF_H * SDF_H + SDF_H))
 #define SDF_NPARAMS (SDF_OFF(SDF_L) + SDF_H + 1)
@@ -324,33 +323,28 @@ SDF_INLINE void dense_out(PARAM_AS const float* Wo, const float* a, float* s) {
 }
 
 // Back through a layer's weights: out[p][0:KO] = sum_j dz[p][j] WT[j][0:KO], WT [H, KO] the
-// transposed weights (KO a multiple of SDF_VW), dz [PB, H].
-SDF_INLINE void dense_back(__global const float* WT, int KO, const float* dz, float* out) {
-    vec_t acc[SDF_PB][SDF_KMAX / SDF_VW];
-#pragma unroll
-    for (int p = 0; p < SDF_PB; ++p)
-#pragma unroll
-        for (int v = 0; v < KO / SDF_VW; ++v)
-            acc[p][v] = (vec_t)(0.f);
-    for (int j = 0; j < SDF_H; ++j) {
-        vec_t g[SDF_PB];
-#pragma unroll
-        for (int p = 0; p < SDF_PB; ++p)
-            g[p] = (vec_t)(dz[p * SDF_H + j]);
-#pragma unroll
-        for (int v = 0; v < KO / SDF_VW; ++v) {
-            const vec_t w = VLOAD(WT + j * KO + v * SDF_VW);
-#pragma unroll
-            for (int p = 0; p < SDF_PB; ++p)
-                acc[p][v] = fma(g[p], w, acc[p][v]);
-        }
+// transposed weights (KO a multiple of SDF_VW), dz [PB, H]. One function per KO, so that every
+// loop bound is a constant even before inlining.
+#define SDF_DENSE_BACK(name, KO)                                                                   \
+    SDF_INLINE void name(__global const float* WT, const float* dz, float* out) {                  \
+        vec_t acc[SDF_PB][(KO) / SDF_VW];                                                          \
+        _Pragma("unroll") for (int p = 0; p < SDF_PB; ++p)                                         \
+            _Pragma("unroll") for (int v = 0; v < (KO) / SDF_VW; ++v) acc[p][v] = (vec_t)(0.f);    \
+        for (int j = 0; j < SDF_H; ++j) {                                                          \
+            vec_t g[SDF_PB];                                                                       \
+            _Pragma("unroll") for (int p = 0; p < SDF_PB; ++p) g[p] = (vec_t)(dz[p * SDF_H + j]);  \
+            _Pragma("unroll") for (int v = 0; v < (KO) / SDF_VW; ++v) {                            \
+                const vec_t w = VLOAD(WT + j * (KO) + v * SDF_VW);                                 \
+                _Pragma("unroll") for (int p = 0; p < SDF_PB; ++p) acc[p][v] =                     \
+                    fma(g[p], w, acc[p][v]);                                                       \
+            }                                                                                      \
+        }                                                                                          \
+        _Pragma("unroll") for (int p = 0; p < SDF_PB; ++p)                                         \
+            _Pragma("unroll") for (int v = 0; v < (KO) / SDF_VW; ++v)                              \
+                VSTORE(acc[p][v], out + p * (KO) + v * SDF_VW);                                    \
     }
-#pragma unroll
-    for (int p = 0; p < SDF_PB; ++p)
-#pragma unroll
-        for (int v = 0; v < KO / SDF_VW; ++v)
-            VSTORE(acc[p][v], out + p * KO + v * SDF_VW);
-}
+SDF_DENSE_BACK(dense_back_features, SDF_KPAD)
+SDF_DENSE_BACK(dense_back_hidden, SDF_H)
 
 // s[p] for the PB points pts[p][0:3]; feat receives their features [PB, KPAD].
 SDF_INLINE void eval_points(__global const float* planes, PARAM_AS const float* prm, int R,
@@ -523,11 +517,11 @@ __kernel void sdf_backward_points(__global const float* restrict planes,   // [3
                 DZl[(size_t)(base + p) * SDF_H + j] = g[p * SDF_H + j];
         if (l > 0) {
             float* da = dz[(l - 1) & 1];
-            dense_back(wt + SDF_WT_OFF(l), SDF_H, g, da);
+            dense_back_hidden(wt + SDF_WT_OFF(l), g, da);
             for (int q = 0; q < SDF_PB * SDF_H; ++q)
                 da[q] *= sig[l - 1][q];
         } else {
-            dense_back(wt, SDF_KPAD, g, feat); // feat now holds the feature gradient
+            dense_back_features(wt, g, feat); // feat now holds the feature gradient
         }
     }
 

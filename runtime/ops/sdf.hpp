@@ -61,7 +61,7 @@ struct SdfTunables {
     int grad_vectors = 4;    // SDF_JV upper bound
     int work_group = 8;      // work-items per group of the per-point kernels
     int grad_work_group = 1; // work-items per group of the weight-gradient kernels
-    int chunk = 4096;        // points per backward chunk (workspace rows)
+    int chunk = 2048;        // points per backward chunk (workspace rows)
     int segments = 1;        // weight-gradient segments per chunk (parallelism for GPUs)
     int grid_slab = 1 << 20; // lattice points per grid launch
 };
