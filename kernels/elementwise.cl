@@ -46,10 +46,47 @@ __kernel void scale_f32(__global float* out,      // [n]
 }
 
 // ---------------------------------------------------------------------------------------------
-// Broadcast ops of the transformer blocks. Range (cols, rows) with a local size of (L, 1): the
-// row index is uniform in a work-group and consecutive work-items touch consecutive columns.
+// Broadcast ops of the transformer blocks. Range (ceil(cols / EW_VEC), rows) with a local size of
+// (L, 1): each work-item handles EW_VEC consecutive columns of one row with vector loads (the
+// last partial vector through a private array), and the row is uniform in a work-group.
 // Per-sample vectors (adaLN shift, scale, gate) live in a [B, ld] matrix at `off`: element (b, c)
 // is v[off + b * ld + c], so the chunks of one [B, 6C] projection are used in place.
+
+#ifndef EW_VEC
+#define EW_VEC 8 // broadcast ops: floats per work-item (vector loads): 1, 2, 4, 8 or 16
+#endif
+
+#define EW_CAT_(a, b) a##b
+#define EW_CAT(a, b) EW_CAT_(a, b)
+#if EW_VEC == 1
+typedef float floatv;
+#define LOADV(p) (*(p))
+#define STOREV(v, p) (*(p) = (v))
+#else
+typedef EW_CAT(float, EW_VEC) floatv;
+#define LOADV(p) EW_CAT(vload, EW_VEC)(0, (p))
+#define STOREV(v, p) EW_CAT(vstore, EW_VEC)((v), 0, (p))
+#endif
+
+// The count valid elements at p (count <= EW_VEC) as a vector, zero-padded, and the way back.
+floatv load_part(__global const float* p, const int count) {
+    if (count == EW_VEC)
+        return LOADV(p);
+    float b[EW_VEC];
+    for (int j = 0; j < EW_VEC; ++j)
+        b[j] = j < count ? p[j] : 0.f;
+    return LOADV(b);
+}
+void store_part(const floatv x, __global float* p, const int count) {
+    if (count == EW_VEC) {
+        STOREV(x, p);
+        return;
+    }
+    float b[EW_VEC];
+    STOREV(x, b);
+    for (int j = 0; j < count; ++j)
+        p[j] = b[j];
+}
 
 // out[r, c] = x[r, c] + bias[r % period, c]: a bias (period 1) or positional embeddings
 // (period T over [B * T, C]). out may alias x.
@@ -57,11 +94,13 @@ __kernel void add_rows_f32(__global float* out,        // [rows, cols]
                            __global const float* x,    // [rows, cols]
                            __global const float* bias, // [period, cols]
                            const int rows, const int cols, const int period) {
-    const int c = get_global_id(0), r = get_global_id(1);
-    if (c < cols && r < rows) {
-        const size_t i = (size_t)r * cols + c;
-        out[i] = x[i] + bias[(size_t)(r % period) * cols + c];
-    }
+    const int c = get_global_id(0) * EW_VEC, r = get_global_id(1);
+    if (c >= cols || r >= rows)
+        return;
+    const int count = min(EW_VEC, cols - c);
+    const size_t i = (size_t)r * cols + c;
+    store_part(load_part(x + i, count) + load_part(bias + (size_t)(r % period) * cols + c, count),
+               out + i, count);
 }
 
 // adaLN modulation: out[b, t, c] = x[b, t, c] * (1 + scale[b, c]) + shift[b, c]. out may alias x.
@@ -71,16 +110,17 @@ __kernel void modulate_f32(__global float* out,                  // [B * T, C]
                            __global const float* restrict scale, // [B, scale_ld] at scale_off
                            const int B, const int T, const int C, const int shift_ld,
                            const int shift_off, const int scale_ld, const int scale_off) {
-    const int c = get_global_id(0), r = get_global_id(1);
-    if (c < C && r < B * T) {
-        const int b = r / T;
-        const size_t i = (size_t)r * C + c;
-        out[i] = x[i] * (1.f + scale[scale_off + b * scale_ld + c]) +
-                 shift[shift_off + b * shift_ld + c];
-    }
+    const int c = get_global_id(0) * EW_VEC, r = get_global_id(1);
+    if (c >= C || r >= B * T)
+        return;
+    const int b = r / T, count = min(EW_VEC, C - c);
+    const size_t i = (size_t)r * C + c;
+    const floatv s1 = 1.f + load_part(scale + scale_off + b * scale_ld + c, count);
+    store_part(load_part(x + i, count) * s1 + load_part(shift + shift_off + b * shift_ld + c, count),
+               out + i, count);
 }
 
-// Backward of modulate_f32, one work-item per (c, b) looping over t in order:
+// Backward of modulate_f32, one work-item per (EW_VEC columns, b) looping over t in order:
 // dx = dy * (1 + scale) (assigned; may alias dy), d_shift[b, c] = sum_t dy, d_scale[b, c] =
 // sum_t dy * x (assigned: they are activation gradients of the adaLN projection).
 __kernel void modulate_backward_f32(__global float* dx,                   // [B * T, C]
@@ -92,20 +132,21 @@ __kernel void modulate_backward_f32(__global float* dx,                   // [B 
                                     const int B, const int T, const int C, const int ds_ld,
                                     const int ds_off, const int dc_ld, const int dc_off,
                                     const int sc_ld, const int sc_off) {
-    const int c = get_global_id(0), b = get_global_id(1);
+    const int c = get_global_id(0) * EW_VEC, b = get_global_id(1);
     if (c >= C || b >= B)
         return;
-    const float s1 = 1.f + scale[sc_off + b * sc_ld + c];
-    float sum_dy = 0.f, sum_dyx = 0.f;
+    const int count = min(EW_VEC, C - c);
+    const floatv s1 = 1.f + load_part(scale + sc_off + b * sc_ld + c, count);
+    floatv sum_dy = 0.f, sum_dyx = 0.f;
     for (int t = 0; t < T; ++t) {
         const size_t i = ((size_t)b * T + t) * C + c;
-        const float g = dy[i];
+        const floatv g = load_part(dy + i, count);
         sum_dy += g;
-        sum_dyx += g * x[i];
-        dx[i] = g * s1;
+        sum_dyx += g * load_part(x + i, count);
+        store_part(g * s1, dx + i, count);
     }
-    d_shift[ds_off + b * ds_ld + c] = sum_dy;
-    d_scale[dc_off + b * dc_ld + c] = sum_dyx;
+    store_part(sum_dy, d_shift + ds_off + b * ds_ld + c, count);
+    store_part(sum_dyx, d_scale + dc_off + b * dc_ld + c, count);
 }
 
 // Gated residual of adaLN-Zero: out[b, t, c] = resid[b, t, c] + gate[b, c] * y[b, t, c]. out may
@@ -116,15 +157,18 @@ __kernel void gated_add_f32(__global float* out,                 // [B * T, C]
                             __global const float* restrict y,    // [B * T, C]
                             const int B, const int T, const int C, const int gate_ld,
                             const int gate_off) {
-    const int c = get_global_id(0), r = get_global_id(1);
-    if (c < C && r < B * T) {
-        const size_t i = (size_t)r * C + c;
-        out[i] = resid[i] + gate[gate_off + (r / T) * gate_ld + c] * y[i];
-    }
+    const int c = get_global_id(0) * EW_VEC, r = get_global_id(1);
+    if (c >= C || r >= B * T)
+        return;
+    const int count = min(EW_VEC, C - c);
+    const size_t i = (size_t)r * C + c;
+    const floatv g = load_part(gate + gate_off + (r / T) * gate_ld + c, count);
+    store_part(load_part(resid + i, count) + g * load_part(y + i, count), out + i, count);
 }
 
 // Backward of gated_add_f32 (d_resid is d_out itself): dy = d_out * gate (assigned; may alias
-// d_out), d_gate[b, c] = sum_t d_out * y (assigned), one work-item per (c, b), t in order.
+// d_out), d_gate[b, c] = sum_t d_out * y (assigned), one work-item per (EW_VEC columns, b), t in
+// order.
 __kernel void gated_add_backward_f32(__global float* dy,                  // [B * T, C]
                                      __global float* restrict d_gate,     // [B, dg_ld] at dg_off
                                      __global const float* d_out,         // [B * T, C]
@@ -132,16 +176,17 @@ __kernel void gated_add_backward_f32(__global float* dy,                  // [B 
                                      __global const float* restrict gate, // [B, g_ld] at g_off
                                      const int B, const int T, const int C, const int dg_ld,
                                      const int dg_off, const int g_ld, const int g_off) {
-    const int c = get_global_id(0), b = get_global_id(1);
+    const int c = get_global_id(0) * EW_VEC, b = get_global_id(1);
     if (c >= C || b >= B)
         return;
-    const float gv = gate[g_off + b * g_ld + c];
-    float sum = 0.f;
+    const int count = min(EW_VEC, C - c);
+    const floatv gv = load_part(gate + g_off + b * g_ld + c, count);
+    floatv sum = 0.f;
     for (int t = 0; t < T; ++t) {
         const size_t i = ((size_t)b * T + t) * C + c;
-        const float g = d_out[i];
-        sum += g * y[i];
-        dy[i] = g * gv;
+        const floatv g = load_part(d_out + i, count);
+        sum += g * load_part(y + i, count);
+        store_part(g * gv, dy + i, count);
     }
-    d_gate[dg_off + b * dg_ld + c] = sum;
+    store_part(sum, d_gate + dg_off + b * dg_ld + c, count);
 }

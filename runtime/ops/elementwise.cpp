@@ -2,6 +2,7 @@
 #include "runtime/ops/elementwise.hpp"
 
 #include "runtime/ops/reduce.hpp"
+#include "runtime/tunables.hpp"
 
 #include <algorithm>
 #include <climits>
@@ -42,11 +43,28 @@ void require_vectors(const RowVectors& v, int B, int C, const char* op, const ch
     require_elements(v.t, static_cast<std::size_t>(last), DType::f32, op, arg);
 }
 
-// 2-D launch over (columns, rows) with the row uniform in a work-group.
-constexpr std::size_t kRowGroup = 64;
+// Vector width of the broadcast kernels: 16 floats (one AVX-512 register, a cache line) on PoCL
+// CPUs with AVX-512, 8 on other CPUs, 4 on GPUs (16-byte loads, coalesced across work-items).
+int broadcast_vec(const DeviceInfo& d) {
+    if (d.is_cpu())
+        return d.name.find("avx512") != std::string::npos ? 16 : 8;
+    return 4;
+}
 
-Range rows_local(const DeviceInfo& d) {
-    return Range(std::min(kRowGroup, d.max_work_group_size), 1);
+const Kernel& broadcast_kernel(Context& ctx, const char* name) {
+    return ctx.kernel("elementwise", name,
+                      Defines().set("EW_VEC", broadcast_vec(ctx.device())).list());
+}
+
+// 2-D launch over (column vectors, rows) with the row uniform in a work-group: 16 work-items
+// along the columns on CPUs (a 1 KiB row segment per group with 16-float vectors; fewer, larger
+// groups measured up to 2x faster than one work-item per group on PoCL), 64 on GPUs.
+Range broadcast_global(const DeviceInfo& d, int cols, std::size_t rows) {
+    const auto v = static_cast<std::size_t>(broadcast_vec(d));
+    return Range((static_cast<std::size_t>(cols) + v - 1) / v, rows);
+}
+Range broadcast_local(const DeviceInfo& d) {
+    return Range(d.is_cpu() ? 16 : std::min<std::size_t>(64, d.max_work_group_size), 1);
 }
 
 } // namespace
@@ -110,9 +128,9 @@ void add_rows(Context& ctx, const Tensor& out, const Tensor& x, const Tensor& bi
     require_elements(x, n, DType::f32, op, "x");
     require_elements(bias, static_cast<std::size_t>(period) * static_cast<std::size_t>(cols),
                      DType::f32, op, "bias");
-    ctx.launch(ctx.kernel("elementwise", "add_rows_f32"),
-               Range(static_cast<std::size_t>(cols), static_cast<std::size_t>(rows)),
-               rows_local(ctx.device()), out, x, bias, rows, cols, period);
+    ctx.launch(broadcast_kernel(ctx, "add_rows_f32"),
+               broadcast_global(ctx.device(), cols, static_cast<std::size_t>(rows)),
+               broadcast_local(ctx.device()), out, x, bias, rows, cols, period);
 }
 
 void add_rows_backward(Context& ctx, const Tensor& d_bias, const Tensor& d_out, int rows, int cols,
@@ -137,10 +155,11 @@ void modulate(Context& ctx, const Tensor& out, const Tensor& x, const RowVectors
     require_elements(x, n, DType::f32, op, "x");
     require_vectors(shift, B, C, op, "shift");
     require_vectors(scale, B, C, op, "scale");
-    ctx.launch(ctx.kernel("elementwise", "modulate_f32"),
-               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B) * T),
-               rows_local(ctx.device()), out, x, shift.t, scale.t, B, T, C, shift.ld, shift.offset,
-               scale.ld, scale.offset);
+    ctx.launch(broadcast_kernel(ctx, "modulate_f32"),
+               broadcast_global(ctx.device(), C,
+                                static_cast<std::size_t>(B) * static_cast<std::size_t>(T)),
+               broadcast_local(ctx.device()), out, x, shift.t, scale.t, B, T, C, shift.ld,
+               shift.offset, scale.ld, scale.offset);
 }
 
 void modulate_backward(Context& ctx, const Tensor& dx, const RowVectors& d_shift,
@@ -154,9 +173,9 @@ void modulate_backward(Context& ctx, const Tensor& dx, const RowVectors& d_shift
     require_elements(d_out, n, DType::f32, op, "d_out");
     require_elements(x, n, DType::f32, op, "x");
     require_vectors(scale, B, C, op, "scale");
-    ctx.launch(ctx.kernel("elementwise", "modulate_backward_f32"),
-               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B)),
-               rows_local(ctx.device()), dx, d_shift.t, d_scale.t, d_out, x, scale.t, B, T, C,
+    ctx.launch(broadcast_kernel(ctx, "modulate_backward_f32"),
+               broadcast_global(ctx.device(), C, static_cast<std::size_t>(B)),
+               broadcast_local(ctx.device()), dx, d_shift.t, d_scale.t, d_out, x, scale.t, B, T, C,
                d_shift.ld, d_shift.offset, d_scale.ld, d_scale.offset, scale.ld, scale.offset);
 }
 
@@ -168,9 +187,10 @@ void gated_add(Context& ctx, const Tensor& out, const Tensor& resid, const RowVe
     require_elements(resid, n, DType::f32, op, "resid");
     require_vectors(gate, B, C, op, "gate");
     require_elements(y, n, DType::f32, op, "y");
-    ctx.launch(ctx.kernel("elementwise", "gated_add_f32"),
-               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B) * T),
-               rows_local(ctx.device()), out, resid, gate.t, y, B, T, C, gate.ld, gate.offset);
+    ctx.launch(broadcast_kernel(ctx, "gated_add_f32"),
+               broadcast_global(ctx.device(), C,
+                                static_cast<std::size_t>(B) * static_cast<std::size_t>(T)),
+               broadcast_local(ctx.device()), out, resid, gate.t, y, B, T, C, gate.ld, gate.offset);
 }
 
 void gated_add_backward(Context& ctx, const Tensor& d_y, const RowVectors& d_gate,
@@ -183,9 +203,9 @@ void gated_add_backward(Context& ctx, const Tensor& d_y, const RowVectors& d_gat
     require_elements(d_out, n, DType::f32, op, "d_out");
     require_elements(y, n, DType::f32, op, "y");
     require_vectors(gate, B, C, op, "gate");
-    ctx.launch(ctx.kernel("elementwise", "gated_add_backward_f32"),
-               Range(static_cast<std::size_t>(C), static_cast<std::size_t>(B)),
-               rows_local(ctx.device()), d_y, d_gate.t, d_out, y, gate.t, B, T, C, d_gate.ld,
+    ctx.launch(broadcast_kernel(ctx, "gated_add_backward_f32"),
+               broadcast_global(ctx.device(), C, static_cast<std::size_t>(B)),
+               broadcast_local(ctx.device()), d_y, d_gate.t, d_out, y, gate.t, B, T, C, d_gate.ld,
                d_gate.offset, gate.ld, gate.offset);
 }
 
