@@ -11,11 +11,12 @@
 // with x_off, x_bs (batch stride) and x_ts (token stride) given per tensor. Gradients use the
 // layout of the tensor they belong to (dQ like Q, dO like O, ...). lse and delta are [B, H, Tq].
 //
-// Vectorisation: a work-item owns ATT_ROWS query rows (forward, dQ) or ATT_KROWS key rows (dK/dV)
-// held as the lanes of float vectors; the other side (keys, resp. queries) is walked in blocks
-// and broadcast, so every row-wise softmax step is a vertical vector operation and the dot
-// products are register-blocked FMAs. On CPUs (PoCL) this beats local-memory tiling; GPUs use
-// one row per work-item (vector width 1) and stage each block in local memory (ATT_LOCAL).
+// Vectorisation: a work-item owns ATT_ROW_VECS vectors of ATT_ROWS query rows (forward, dQ) or
+// ATT_KEY_VECS vectors of ATT_KROWS key rows (dK/dV), the rows being the lanes; the other side
+// (keys, resp. queries) is walked in blocks and broadcast, so every row-wise softmax step is a
+// vertical vector operation and the dot products are register-blocked FMAs (each broadcast value
+// feeds one FMA per row vector). On CPUs (PoCL) this beats local-memory tiling; GPUs use one row
+// per work-item (vector width 1) and stage each block in local memory (ATT_LOCAL).
 // Scores are kept in base 2 (scaled by scale * log2(e)) so that exp2 can be used.
 
 #ifndef ATT_HEAD_DIM
@@ -40,7 +41,7 @@
 #define ATT_QUERIES 8 // queries per inner block in dK/dV
 #endif
 #ifndef ATT_WG
-#define ATT_WG 4 // work-items per work-group along dimension 0 (all kernels)
+#define ATT_WG 2 // work-items per work-group along dimension 0 (all kernels)
 #endif
 #ifndef ATT_D_UNROLL
 #define ATT_D_UNROLL 2 // unroll factor of the loops over the head dim (full unrolling bloats code)
@@ -90,9 +91,9 @@ inline int att_key_kept(__global const int* key_mask, int has_mask, int b, int j
     return !has_mask || key_mask[b * kv_len + j] != 0;
 }
 
-// Gathers `count` rows of one head starting at row r0 (rows past `len` repeat the last row, so
+// Gathers LANES rows of one head starting at row r0 (rows past `len` repeat the last row, so
 // every load stays in bounds) into D vectors whose lanes are the rows.
-#define ATT_GATHER(VEC, LOAD, LANES, dst, src, r0, len, ts)                                        \
+#define ATT_GATHER(LOAD, LANES, dst, src, r0, len, ts)                                             \
     for (int d_ = 0; d_ < D; ++d_) {                                                               \
         float lane_[LANES];                                                                        \
         for (int r_ = 0; r_ < LANES; ++r_)                                                         \
@@ -114,7 +115,7 @@ inline int att_key_kept(__global const int* key_mask, int has_mask, int b, int j
 
 // Forward: out = softmax(scale * Q K^T, masked) V per head; lse = log-sum-exp of the scaled
 // scores per query row (natural log), -INFINITY for a row whose keys are all masked (its output
-// is 0). Global size: (ceil(q_len / ATT_ROWS) rounded up to ATT_WG, batch * heads).
+// is 0). Global size: (ceil(q_len / (ATT_ROWS * ATT_ROW_VECS)) rounded up to ATT_WG, B * H).
 __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] (layout above)
                                 __global const float* restrict k, // [B, Tk, *]
                                 __global const float* restrict v, // [B, Tk, *]
@@ -141,7 +142,7 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
     qvec q_rows[ATT_ROW_VECS][D], acc[ATT_ROW_VECS][D], m[ATT_ROW_VECS], l[ATT_ROW_VECS];
     ATT_UNROLL
     for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
-        ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows[rv], qp, i0 + rv * ATT_ROWS, q_len, q_ts);
+        ATT_GATHER(QLOAD, ATT_ROWS, q_rows[rv], qp, i0 + rv * ATT_ROWS, q_len, q_ts);
         for (int d = 0; d < D; ++d)
             acc[rv][d] = (qvec)(0.f);
         m[rv] = (qvec)(-INFINITY);
@@ -310,8 +311,8 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
     ATT_UNROLL
     for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
         const int r0 = i0 + rv * ATT_ROWS;
-        ATT_GATHER(qvec, QLOAD, ATT_ROWS, q_rows[rv], qp, r0, q_len, q_ts);
-        ATT_GATHER(qvec, QLOAD, ATT_ROWS, do_rows[rv], dop, r0, q_len, o_ts);
+        ATT_GATHER(QLOAD, ATT_ROWS, q_rows[rv], qp, r0, q_len, q_ts);
+        ATT_GATHER(QLOAD, ATT_ROWS, do_rows[rv], dop, r0, q_len, o_ts);
         float a[ATT_ROWS], c[ATT_ROWS];
         for (int r = 0; r < ATT_ROWS; ++r) {
             const int i = bh * q_len + min(r0 + r, q_len - 1);
@@ -467,8 +468,8 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
     ATT_UNROLL
     for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
         const int r0 = j0 + kv * ATT_KROWS;
-        ATT_GATHER(kvec, KLOAD, ATT_KROWS, k_rows[kv], kp, r0, kv_len, k_ts);
-        ATT_GATHER(kvec, KLOAD, ATT_KROWS, v_rows[kv], vp, r0, kv_len, v_ts);
+        ATT_GATHER(KLOAD, ATT_KROWS, k_rows[kv], kp, r0, kv_len, k_ts);
+        ATT_GATHER(KLOAD, ATT_KROWS, v_rows[kv], vp, r0, kv_len, v_ts);
         int flags[ATT_KROWS];
         for (int r = 0; r < ATT_KROWS; ++r)
             flags[r] = att_key_kept(key_mask, has_mask, b, r0 + r, kv_len) ? -1 : 0;
