@@ -13,8 +13,11 @@
 #include "runtime/ops/elementwise.hpp"
 
 #include <cblas.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -42,6 +45,56 @@ std::vector<float> uniform(std::size_t n, std::uint32_t seed, float lo, float hi
     return v;
 }
 
+// CPU seconds of the whole machine (/proc/stat) and of this process, so that each row can say how
+// much of the machine other programs used while it was timed (this machine is shared).
+struct CpuSnapshot {
+    double machine_busy_s = 0, self_s = 0, wall_s = 0;
+};
+
+CpuSnapshot cpu_snapshot() {
+    CpuSnapshot c;
+    if (std::FILE* f = std::fopen("/proc/stat", "r")) {
+        unsigned long long v[8] = {};
+        if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
+                        &v[3], &v[4], &v[5], &v[6], &v[7]) == 8)
+            c.machine_busy_s = static_cast<double>(v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) /
+                               static_cast<double>(sysconf(_SC_CLK_TCK));
+        std::fclose(f);
+    }
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    c.self_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+               1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    c.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    return c;
+}
+
+// Percent of the machine's CPUs that other processes used between two snapshots.
+double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
+    const double cpus = static_cast<double>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
+    const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
+    return std::max(0.0, 100.0 * others / ((b.wall_s - a.wall_s) * cpus));
+}
+
+// time_device / time_host plus the share of the machine that others used meanwhile.
+struct Measured {
+    Timing t;
+    double others = 0;
+};
+Measured measure_device(Context& ctx, const std::function<void()>& fn, int warmup, int reps) {
+    const CpuSnapshot a = cpu_snapshot();
+    Measured m{time_device(ctx, fn, warmup, reps), 0};
+    m.others = others_percent(a, cpu_snapshot());
+    return m;
+}
+Measured measure_host(const std::function<void()>& fn, int warmup, int reps) {
+    const CpuSnapshot a = cpu_snapshot();
+    Measured m{time_host(fn, warmup, reps), 0};
+    m.others = others_percent(a, cpu_snapshot());
+    return m;
+}
+
 double mlp_flops_per_point(const ops::SdfDesc& d) {
     const double H = d.hidden, Cf = ops::sdf_feature_width(d);
     return 2.0 * (Cf * H + (d.layers - 1) * H * H + H);
@@ -62,6 +115,38 @@ bool has_flag(const BenchOptions& o, const char* name) {
     return std::find(o.rest.begin(), o.rest.end(), name) != o.rest.end();
 }
 
+// One printed and CSV row.
+struct Row {
+    std::string op;
+    const ops::SdfDesc* d;
+    std::string size; // "P=..." or "G=..."
+    long points;      // per call
+    double flops_per_point, bytes_per_point;
+    Measured m;
+    double copy_gbps, blas_ms; // peers (blas_ms 0: no ratio)
+};
+
+void report(const Row& r, Csv& csv) {
+    const double s = r.m.t.median_ms * 1e-3, pts = static_cast<double>(r.points);
+    const double gflops = r.flops_per_point * pts / s * 1e-9;
+    const double gbps = r.bytes_per_point * pts / s * 1e-9;
+    std::printf("%-13s C=%-2d %-6s L=%d %-9s %10.3f ms (min %9.3f) %8.2f Mpt/s %6.1f GFLOP/s",
+                r.op.c_str(), r.d->plane.channels, reduce_name(*r.d), r.d->layers, r.size.c_str(),
+                r.m.t.median_ms, r.m.t.min_ms, pts / s * 1e-6, gflops);
+    if (r.bytes_per_point > 0)
+        std::printf(" %6.2f GB/s (x%.2f copy)", gbps, gbps / r.copy_gbps);
+    if (r.blas_ms > 0)
+        std::printf(" x%.2f openblas", r.blas_ms / r.m.t.median_ms);
+    std::printf("  others %.0f%%\n", r.m.others);
+    csv.row({r.op, std::to_string(r.d->plane.channels), reduce_name(*r.d),
+             std::to_string(r.d->hidden), std::to_string(r.d->layers),
+             std::to_string(r.d->plane.resolution), r.size, fmt(r.m.t.median_ms, 4),
+             fmt(r.m.t.min_ms, 4), fmt(pts / s, 0), fmt(gflops, 2),
+             r.bytes_per_point > 0 ? fmt(gbps, 3) : "", fmt(r.copy_gbps, 3),
+             r.bytes_per_point > 0 ? fmt(gbps / r.copy_gbps, 3) : "",
+             r.blas_ms > 0 ? fmt(r.blas_ms / r.m.t.median_ms, 3) : "", fmt(r.m.others, 0)});
+}
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -77,24 +162,12 @@ int main(int argc, char** argv) {
                     tun.vector_width, tun.points_per_item, tun.local_params, tun.work_group,
                     tun.chunk, tun.segments);
         std::printf("# GFLOP/s: MLP multiply-adds only (fwd 2(Cf H + (L-1) H^2 + H) per point, "
-                    "bwd 3x); GB/s: (12 + 48 C + 4) B per point; copy GB/s = 8 B x n / t\n");
-        std::printf("# openblas: the MLP's sgemm chain on the host (%d threads), no lookup or "
-                    "activations\n",
+                    "bwd 3x); GB/s: (12 + 48 C + 4) B per point; copy GB/s = 8 B x n / t\n"
+                    "# openblas: the MLP's sgemm chain on the host (%d threads), no lookup or "
+                    "activations; 'others': CPU share other processes used during the row\n",
                     openblas_get_num_threads());
-        Csv csv(o.csv, "op,C,reduce,H,L,R,P_or_G,median_ms,min_ms,points_per_s,GFLOPs,GBps,"
-                       "copy_GBps,ratio_to_copy,ratio_to_openblas");
-
-        // The copy peer: 32 M floats each way (256 MB moved), larger than any cache.
-        const long n_copy = o.quick ? (1L << 22) : (1L << 25);
-        Tensor ca = ctx.tensor({n_copy}), cb = ctx.tensor({n_copy});
-        ops::fill(ctx, cb, 1.f);
-        const Timing tc = time_device(
-            ctx, [&] { ops::copy(ctx, ca, cb); }, o.warmup, o.reps);
-        const double copy_gbps = 8.0 * static_cast<double>(n_copy) / (tc.median_ms * 1e-3) * 1e-9;
-        std::printf("%-14s n=%ld floats  %9.3f ms (min %8.3f)  %7.2f GB/s\n", "copy", n_copy,
-                    tc.median_ms, tc.min_ms, copy_gbps);
-        csv.row({"copy", "", "", "", "", "", std::to_string(n_copy), fmt(tc.median_ms, 4),
-                 fmt(tc.min_ms, 4), "", "", fmt(copy_gbps, 3), fmt(copy_gbps, 3), "1", ""});
+        Csv csv(o.csv, "op,C,reduce,H,L,R,size,median_ms,min_ms,points_per_s,GFLOPs,GBps,"
+                       "copy_GBps,ratio_to_copy,ratio_to_openblas,others_percent");
 
         std::vector<int> Ps = {1 << 14, 1 << 16, 1 << 18, 1 << 20};
         if (o.quick)
@@ -105,6 +178,11 @@ int main(int argc, char** argv) {
         Tensor dpts = ctx.tensor({maxP, 3});
         ctx.write(pts, uniform(3 * static_cast<std::size_t>(maxP), 1, -1.f, 1.f));
         ctx.write(dsdf, uniform(static_cast<std::size_t>(maxP), 2, -1.f, 1.f));
+        // The copy peer: 32 M floats each way (256 MB moved), larger than any cache; measured
+        // again before each configuration so that the ratios compare like with like.
+        const long n_copy = o.quick ? (1L << 22) : (1L << 25);
+        Tensor ca = ctx.tensor({n_copy}), cb = ctx.tensor({n_copy});
+        ops::fill(ctx, cb, 1.f);
 
         struct Config {
             int C;
@@ -135,18 +213,31 @@ int main(int argc, char** argv) {
             ops::fill(ctx, d_params, 0.f);
             ops::SdfWorkspace ws;
             const double fpp = mlp_flops_per_point(d);
+            const double bpp = 16.0 + 48.0 * cfg.C;
             const int Cf = ops::sdf_feature_width(d);
 
+            const Measured mc = measure_device(
+                ctx, [&] { ops::copy(ctx, ca, cb); }, o.warmup, o.reps);
+            const double copy_gbps =
+                8.0 * static_cast<double>(n_copy) / (mc.t.median_ms * 1e-3) * 1e-9;
+            std::printf("%-13s n=%ld floats %10.3f ms (min %9.3f) %6.2f GB/s  others %.0f%%\n",
+                        "copy", n_copy, mc.t.median_ms, mc.t.min_ms, copy_gbps, mc.others);
+            csv.row({"copy", "", "", "", "", "", std::to_string(n_copy), fmt(mc.t.median_ms, 4),
+                     fmt(mc.t.min_ms, 4), "", "", fmt(copy_gbps, 3), fmt(copy_gbps, 3), "1", "",
+                     fmt(mc.others, 0)});
+
             for (int P : Ps) {
-                // Host peer: the forward sgemm chain [P, Cf] x [Cf, H] -> [P, H] x [H, H] ... x
-                // [H, 1], on buffers allocated once.
+                const std::string size = "P=" + std::to_string(P);
+                // Host peer: the forward sgemm chain [P, Cf] x [Cf, H] -> [P, H] x [H, H] ...
+                // x [H, 1], on buffers allocated once.
                 double blas_ms = 0;
                 if (blas) {
-                    std::vector<float> X = uniform(static_cast<std::size_t>(P) * Cf, 5, -1, 1);
-                    std::vector<float> A(static_cast<std::size_t>(P) * 64),
-                        B(static_cast<std::size_t>(P) * 64), S(P);
+                    const std::vector<float> X =
+                        uniform(static_cast<std::size_t>(P) * Cf, 5, -1.f, 1.f);
+                    std::vector<float> A(static_cast<std::size_t>(P) * d.hidden),
+                        B(static_cast<std::size_t>(P) * d.hidden), S(P);
                     const auto layout = ops::sdf_param_layout(d);
-                    const Timing tb = time_host(
+                    const Measured mb = measure_host(
                         [&] {
                             const float* in = X.data();
                             for (int l = 0; l <= layers; ++l) {
@@ -159,53 +250,35 @@ int main(int argc, char** argv) {
                             }
                         },
                         o.warmup, o.reps);
-                    blas_ms = tb.median_ms;
-                    const double s = tb.median_ms * 1e-3;
-                    std::printf("%-14s C=%-3d %-6s H=64 L=%d P=%-8d %9.3f ms (min %8.3f) "
-                                "%9.2f Mpts/s %7.1f GFLOP/s\n",
-                                "openblas_mlp", cfg.C, reduce_name(d), layers, P, tb.median_ms,
-                                tb.min_ms, P / s * 1e-6, fpp * P / s * 1e-9);
-                    csv.row({"openblas_mlp_fwd", std::to_string(cfg.C), reduce_name(d), "64",
-                             std::to_string(layers), std::to_string(R), std::to_string(P),
-                             fmt(tb.median_ms, 4), fmt(tb.min_ms, 4), fmt(P / s, 0),
-                             fmt(fpp * P / s * 1e-9, 2), "", fmt(copy_gbps, 3), "", "1"});
+                    blas_ms = mb.t.median_ms;
+                    report({"openblas_mlp", &d, size, P, fpp, 0, mb, copy_gbps, 0}, csv);
                 }
-                auto run = [&](const char* op, double flops, const std::function<void()>& fn,
-                               bool vs_blas) {
-                    const Timing t = time_device(ctx, fn, o.warmup, o.reps);
-                    const double s = t.median_ms * 1e-3;
-                    const double gbps = P * (16.0 + 48.0 * cfg.C) / s * 1e-9;
-                    const double ratio_blas = vs_blas && blas_ms > 0 ? blas_ms / t.median_ms : 0;
-                    std::printf("%-14s C=%-3d %-6s H=64 L=%d P=%-8d %9.3f ms (min %8.3f) "
-                                "%9.2f Mpts/s %7.1f GFLOP/s %7.2f GB/s (x%.2f copy)",
-                                op, cfg.C, reduce_name(d), layers, P, t.median_ms, t.min_ms,
-                                P / s * 1e-6, flops * P / s * 1e-9, gbps, gbps / copy_gbps);
-                    if (ratio_blas > 0)
-                        std::printf("  x%.2f openblas", ratio_blas);
-                    std::printf("\n");
-                    csv.row({op, std::to_string(cfg.C), reduce_name(d), "64",
-                             std::to_string(layers), std::to_string(R), std::to_string(P),
-                             fmt(t.median_ms, 4), fmt(t.min_ms, 4), fmt(P / s, 0),
-                             fmt(flops * P / s * 1e-9, 2), fmt(gbps, 3), fmt(copy_gbps, 3),
-                             fmt(gbps / copy_gbps, 3), ratio_blas > 0 ? fmt(ratio_blas, 3) : ""});
-                };
-                run(
-                    "forward", fpp, [&] { ops::sdf_forward(ctx, d, planes, params, pts, P, sdf); },
-                    true);
-                run(
-                    "backward", 3 * fpp,
-                    [&] {
-                        ops::sdf_backward(ctx, d, planes, params, pts, P, dsdf, nullptr, d_params,
-                                          &dpts, nullptr, ws);
-                    },
-                    false);
-                run(
-                    "backward+dpl", 3 * fpp,
-                    [&] {
-                        ops::sdf_backward(ctx, d, planes, params, pts, P, dsdf, nullptr, d_params,
-                                          &dpts, &d_planes, ws);
-                    },
-                    false);
+                report({"forward", &d, size, P, fpp, bpp,
+                        measure_device(
+                            ctx, [&] { ops::sdf_forward(ctx, d, planes, params, pts, P, sdf); },
+                            o.warmup, o.reps),
+                        copy_gbps, blas_ms},
+                       csv);
+                report({"backward", &d, size, P, 3 * fpp, bpp,
+                        measure_device(
+                            ctx,
+                            [&] {
+                                ops::sdf_backward(ctx, d, planes, params, pts, P, dsdf, nullptr,
+                                                  d_params, &dpts, nullptr, ws);
+                            },
+                            o.warmup, o.reps),
+                        copy_gbps, 0},
+                       csv);
+                report({"backward+dpl", &d, size, P, 3 * fpp, bpp,
+                        measure_device(
+                            ctx,
+                            [&] {
+                                ops::sdf_backward(ctx, d, planes, params, pts, P, dsdf, nullptr,
+                                                  d_params, &dpts, &d_planes, ws);
+                            },
+                            o.warmup, o.reps),
+                        copy_gbps, 0},
+                       csv);
             }
 
             if (grid && cfg.reduce == ops::TriplaneReduce::sum) {
@@ -214,21 +287,14 @@ int main(int argc, char** argv) {
                     Gs = {64};
                 for (int G : Gs) {
                     const long n = static_cast<long>(G) * G * G;
-                    const double nd = static_cast<double>(n);
                     Tensor out = ctx.tensor({n});
                     const int reps = G >= 256 ? std::min(o.reps, 3) : o.reps;
-                    const Timing t = time_device(
+                    const Measured m = measure_device(
                         ctx, [&] { ops::sdf_grid(ctx, d, planes, params, G, out); },
                         std::min(o.warmup, 1), reps);
-                    const double s = t.median_ms * 1e-3;
-                    std::printf("%-14s C=%-3d %-6s H=64 L=%d G=%-8d %9.3f s/grid (min %.3f) "
-                                "%9.2f Mpts/s %7.1f GFLOP/s\n",
-                                "grid", cfg.C, reduce_name(d), layers, G, s, t.min_ms * 1e-3,
-                                nd / s * 1e-6, fpp * nd / s * 1e-9);
-                    csv.row({"grid", std::to_string(cfg.C), reduce_name(d), "64",
-                             std::to_string(layers), std::to_string(R), std::to_string(G),
-                             fmt(t.median_ms, 4), fmt(t.min_ms, 4), fmt(nd / s, 0),
-                             fmt(fpp * nd / s * 1e-9, 2), "", fmt(copy_gbps, 3), "", ""});
+                    std::printf("# grid G=%d: %.3f s per grid (min %.3f)\n", G,
+                                m.t.median_ms * 1e-3, m.t.min_ms * 1e-3);
+                    report({"grid", &d, "G=" + std::to_string(G), n, fpp, 0, m, copy_gbps, 0}, csv);
                 }
             }
         }

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -291,6 +292,8 @@ const Shape kShapes[] = {
     {4099, 16, 8, TriplaneReduce::concat, 64, 3, 1.f},
     {4099, 32, 33, TriplaneReduce::sum, 64, 3, 1.f},
     {1000, 32, 8, TriplaneReduce::concat, 24, 2, 0.75f},
+    // H 13 and C 5 leave no vector width but 1; one hidden layer.
+    {257, 5, 8, TriplaneReduce::concat, 13, 1, 1.f},
 };
 
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfForward, ::testing::ValuesIn(kShapes),
@@ -502,7 +505,8 @@ TEST_P(SdfBackwardFd, MatchesFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackwardFd,
                          ::testing::Values(Shape{13, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f},
-                                           Shape{13, 16, 8, TriplaneReduce::sum, 64, 2, 1.f}),
+                                           Shape{13, 16, 8, TriplaneReduce::sum, 64, 2, 1.f},
+                                           Shape{13, 5, 8, TriplaneReduce::concat, 13, 1, 1.f}),
                          [](const auto& pi) { return name_of(pi.param); });
 
 // The host's analytic backward is itself checked against differences, so that the larger
@@ -646,6 +650,27 @@ TEST(SdfTunables, GpuStyleConfigurationMatchesHost) {
     EXPECT_TRUE(test::all_close(g.d_params, r.d_params, 2e-6 * scale, 2e-5));
     EXPECT_TRUE(test::all_close(g.d_points, r.d_points, 3e-5, 1e-4));
     EXPECT_TRUE(test::all_close(g.d_planes, r.d_planes, 2e-6 * scale, 2e-5));
+}
+
+// A NaN coordinate reads the cube's lower face (as the triplane op does) and so can never index
+// outside the planes; its gradient along that axis is zero.
+TEST(SdfRobustness, NanCoordinateReadsTheLowerFace) {
+    Context& ctx = test::context();
+    Problem pr = make_problem(kShapes[2], 1001);
+    pr.P = 2;
+    const float B = pr.d.plane.bound, nan = std::numeric_limits<float>::quiet_NaN();
+    pr.points = {nan, 0.3f, -0.2f, -B, 0.3f, -0.2f};
+    const Device dev = upload(ctx, pr);
+    test::Guarded sdf = test::guarded(ctx, 2);
+    test::upload_guarded(ctx, sdf, {});
+    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 2, sdf.view);
+    const std::vector<float> s = test::download_guarded(ctx, sdf);
+    EXPECT_TRUE(std::isfinite(s[0]));
+    EXPECT_EQ(s[0], s[1]);
+    const Grads g = device_backward(ctx, pr, dev, {1.f, 1.f}, nullptr);
+    EXPECT_EQ(g.d_points[0], 0.f);
+    EXPECT_EQ(g.d_points[1], g.d_points[4]);
+    EXPECT_EQ(g.d_points[2], g.d_points[5]);
 }
 
 // ---- Argument errors ----
