@@ -8,6 +8,9 @@
 // d_k and d_v may be one fused [B, T, 3 * H * D] buffer too (each kernel writes only its head
 // slices; the elements in between are left untouched).
 //
+// Outputs (out, lse, d_q, d_k, d_v, the workspace) must not overlap the inputs of the same call;
+// q, k and v may all be one buffer, and so may d_q, d_k and d_v.
+//
 // Key mask: [B, kv_len] i32, nonzero = keep. Masked keys get no weight. A query row whose keys
 // are all masked outputs 0, gets lse = -infinity, and gets zero gradients (as do masked keys).
 #pragma once
