@@ -37,7 +37,7 @@
 #define SDF_KB 4 // weight-gradient kernel: parameter rows per work-item
 #endif
 #ifndef SDF_JV
-#define SDF_JV 2 // weight-gradient kernel: column vectors per work-item (SDF_JV * SDF_VW | SDF_H)
+#define SDF_JV 4 // weight-gradient kernel: column vectors per work-item (SDF_JV * SDF_VW | SDF_H)
 #endif
 
 #if SDF_CONCAT
@@ -78,14 +78,12 @@
 #define SDF_CAT(a, b) SDF_CAT_(a, b)
 #if SDF_VW == 1
 typedef float vec_t;
-typedef int ivec_t;
 #define VLOAD(p) (*(p))
 #define VSTORE(v, p) (*(p) = (v))
 #define AS_IVEC(x) as_int(x)
 #define AS_VEC(x) as_float(x)
 #else
 typedef SDF_CAT(float, SDF_VW) vec_t;
-typedef SDF_CAT(int, SDF_VW) ivec_t;
 #define VLOAD(p) SDF_CAT(vload, SDF_VW)(0, (p))
 #define VSTORE(v, p) SDF_CAT(vstore, SDF_VW)((v), 0, (p))
 #define AS_IVEC(x) SDF_CAT(as_int, SDF_VW)(x)

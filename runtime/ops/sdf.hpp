@@ -77,8 +77,9 @@ void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Ten
                  const SdfTunables* tunables = nullptr);
 
 // grid[z, y, x] = F(-B + x s, -B + y s, -B + z s), s = 2B / (G - 1): the G^3 lattice spanning
-// [-B, B]^3, x fastest. 2 <= G <= kSdfMaxGrid. grid [G, G, G]. Enqueued in slabs of z so that no
-// single launch runs long.
+// [-B, B]^3, x fastest; each coordinate is rounded once, as fma(i, s, -B) in float.
+// 2 <= G <= kSdfMaxGrid; grid [G, G, G]. Enqueued in launches of tunables.grid_slab lattice points
+// (no points buffer), so that no single launch runs long (GPU watchdogs).
 void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params, int G,
               const Tensor& grid, const SdfTunables* tunables = nullptr);
 
