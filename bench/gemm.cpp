@@ -135,6 +135,26 @@ int main(int argc, char** argv) {
                      {1024, 1024, 1024, false, false, "square"},
                      {512, 384, 128, false, false, "model"}};
 
+        {
+            // Half a second of 512^3 products first, so clocks, thread pools and page mappings
+            // are warm before the first row is timed.
+            const int n = 512;
+            const auto a = random_vector(static_cast<std::size_t>(n) * n, 3);
+            std::vector<float> host(a.size());
+            Tensor t1 = ctx.tensor({n * n}), t2 = ctx.tensor({n * n}), t3 = ctx.tensor({n * n});
+            ctx.write(t1, a);
+            ctx.write(t2, a);
+            ops::GemmDesc d;
+            d.M = d.N = d.K = n;
+            const auto t0 = std::chrono::steady_clock::now();
+            while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(500)) {
+                ops::gemm(ctx, d, t1, t2, t3, nullptr, nullptr, params);
+                ctx.finish();
+                cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, n, n, n, 1.f, a.data(), n,
+                            a.data(), n, 0.f, host.data(), n);
+            }
+        }
+
         bench::Csv csv(
             opt.csv, "kind,M,N,K,trans,impl,median_ms,gflops,ours_gflops_over_impl,others_cpu_pct");
         std::printf("%-6s %5s %5s %5s %2s | %9s %7s | %9s %7s | %9s %7s | %8s %8s | %6s\n", "kind",
