@@ -540,21 +540,23 @@ __kernel void sdf_backward_points(__global const float* restrict planes,   // [3
     }
 }
 
-// Weight gradient of a hidden layer over one chunk, split into segments of seg_len points:
-// partial[s][offset + k H + j] = sum_{q in segment s} A[q][k] DZ[q][j] for k < K, and for the bias
-// row k = K the sum of DZ[q][j]. Each entry is one work-item's fixed-order sum.
-// A and DZ are blocks of the backward workspace, at a_off and dz_off.
-__kernel void sdf_weight_grad(__global const float* restrict saved, // A [n, K], DZ [n, H]
-                              __global float* restrict partial,     // [S, NPARAMS]
-                              const int a_off, const int dz_off, const int K, const int n,
-                              const int seg_len, const int offset) {
-    __global const float* A = saved + a_off;
-    __global const float* DZ = saved + dz_off;
-    const int col_blocks = SDF_NV / SDF_JV;
-    const int item = get_global_id(0), s = get_global_id(1);
-    if (item >= ((K + SDF_KB) / SDF_KB) * col_blocks)
-        return;
-    const int k0 = (item / col_blocks) * SDF_KB, c0 = (item % col_blocks) * SDF_JV * SDF_VW;
+// Weight gradients over one chunk. Work-items are laid out layer after layer: blocks of SDF_KB
+// rows x SDF_JV column vectors of layer 0's [Cf + 1, H] block, of each hidden layer's [H + 1, H]
+// block, then the output layer's H / VW weight vectors and its bias. Dimension 1 is the segment
+// s: each work-item sums the points q of [s seg_len, (s + 1) seg_len) in ascending order, so every
+// entry is one work-item's fixed-order sum. accumulate = 1 (one segment): out = d_params, the sum
+// is added to it; otherwise out = partial [S, NPARAMS] and the sums are stored.
+#define SDF_COL_BLOCKS (SDF_NV / SDF_JV)
+#define SDF_ITEMS_IN (((SDF_CF + SDF_KB) / SDF_KB) * SDF_COL_BLOCKS)
+#define SDF_ITEMS_HIDDEN (((SDF_H + SDF_KB) / SDF_KB) * SDF_COL_BLOCKS)
+#define SDF_ITEMS_OUT_START (SDF_ITEMS_IN + (SDF_L - 1) * SDF_ITEMS_HIDDEN)
+#define SDF_GRAD_ITEMS (SDF_ITEMS_OUT_START + SDF_NV + 1)
+
+// One block of a layer with K inputs: rows k0.. of [A, 1]^T DZ (the row k = K is the bias).
+SDF_INLINE void grad_block(__global const float* A, __global const float* DZ, int K, int item,
+                           int q0, int q1, __global float* out, int accumulate) {
+    const int k0 = (item / SDF_COL_BLOCKS) * SDF_KB;
+    const int c0 = (item % SDF_COL_BLOCKS) * SDF_JV * SDF_VW;
     int row[SDF_KB];
     float mask[SDF_KB], one[SDF_KB];
 #pragma unroll
@@ -569,8 +571,7 @@ __kernel void sdf_weight_grad(__global const float* restrict saved, // A [n, K],
 #pragma unroll
         for (int v = 0; v < SDF_JV; ++v)
             acc[r][v] = (vec_t)(0.f);
-    const int end = min(n, (s + 1) * seg_len);
-    for (int q = s * seg_len; q < end; ++q) {
+    for (int q = q0; q < q1; ++q) {
         vec_t d[SDF_JV];
 #pragma unroll
         for (int v = 0; v < SDF_JV; ++v)
@@ -583,37 +584,50 @@ __kernel void sdf_weight_grad(__global const float* restrict saved, // A [n, K],
                 acc[r][v] = fma(a, d[v], acc[r][v]);
         }
     }
-    __global float* out = partial + (size_t)s * SDF_NPARAMS + offset;
 #pragma unroll
     for (int r = 0; r < SDF_KB; ++r)
         if (k0 + r <= K)
 #pragma unroll
-            for (int v = 0; v < SDF_JV; ++v)
-                VSTORE(acc[r][v], out + (k0 + r) * SDF_H + c0 + v * SDF_VW);
+            for (int v = 0; v < SDF_JV; ++v) {
+                __global float* o = out + (k0 + r) * SDF_H + c0 + v * SDF_VW;
+                VSTORE(accumulate ? VLOAD(o) + acc[r][v] : acc[r][v], o);
+            }
 }
 
-// Weight gradient of the output layer over one chunk: partial[s][OFF(L) + j] = sum_q A[q][j] ds[q]
-// (work-items 0..NV-1, one vector of j each) and the bias sum_q ds[q] (work-item NV).
-__kernel void sdf_weight_grad_out(__global const float* restrict saved, // A [n, H] at a_off
-                                  __global const float* restrict d_sdf, // [P]
-                                  __global float* restrict partial,     // [S, NPARAMS]
-                                  const int a_off, const int p0, const int n, const int seg_len) {
-    __global const float* A = saved + a_off;
+__kernel void sdf_weight_grad(__global const float* restrict saved, // A0 [np, Cf], Al, DZl
+                              __global const float* restrict d_sdf, // [P]
+                              __global float* restrict out, // d_params [NPARAMS] or [S, NPARAMS]
+                              const int p0, const int n, const int np, const int seg_len,
+                              const int accumulate) {
     const int item = get_global_id(0), s = get_global_id(1);
-    if (item > SDF_NV)
+    if (item >= SDF_GRAD_ITEMS)
         return;
-    const int end = min(n, (s + 1) * seg_len);
-    __global float* out = partial + (size_t)s * SDF_NPARAMS + SDF_OFF(SDF_L);
-    if (item < SDF_NV) {
-        vec_t acc = (vec_t)(0.f);
-        for (int q = s * seg_len; q < end; ++q)
-            acc = fma((vec_t)(d_sdf[p0 + q]), VLOAD(A + (size_t)q * SDF_H + item * SDF_VW), acc);
-        VSTORE(acc, out + item * SDF_VW);
+    const int q0 = s * seg_len, q1 = min(n, (s + 1) * seg_len);
+    __global float* dst = accumulate ? out : out + (size_t)s * SDF_NPARAMS;
+    __global const float* DZ0 = saved + (size_t)np * SDF_CF + (size_t)SDF_L * np * SDF_H;
+    if (item < SDF_ITEMS_IN) {
+        grad_block(saved, DZ0, SDF_CF, item, q0, q1, dst, accumulate);
+    } else if (item < SDF_ITEMS_OUT_START) {
+        const int l = 1 + (item - SDF_ITEMS_IN) / SDF_ITEMS_HIDDEN;
+        __global const float* Al = saved + (size_t)np * SDF_CF + (size_t)(l - 1) * np * SDF_H;
+        grad_block(Al, DZ0 + (size_t)l * np * SDF_H, SDF_H,
+                   (item - SDF_ITEMS_IN) % SDF_ITEMS_HIDDEN, q0, q1, dst + SDF_OFF(l), accumulate);
     } else {
-        float acc = 0.f;
-        for (int q = s * seg_len; q < end; ++q)
-            acc += d_sdf[p0 + q];
-        out[SDF_H] = acc;
+        // Output layer: d Wout[j] = sum_q A_L[q][j] d_sdf[q], d bout = sum_q d_sdf[q].
+        const int v = item - SDF_ITEMS_OUT_START;
+        __global const float* AL = saved + (size_t)np * SDF_CF + (size_t)(SDF_L - 1) * np * SDF_H;
+        __global float* o = dst + SDF_OFF(SDF_L);
+        if (v < SDF_NV) {
+            vec_t acc = (vec_t)(0.f);
+            for (int q = q0; q < q1; ++q)
+                acc = fma((vec_t)(d_sdf[p0 + q]), VLOAD(AL + (size_t)q * SDF_H + v * SDF_VW), acc);
+            VSTORE(accumulate ? VLOAD(o + v * SDF_VW) + acc : acc, o + v * SDF_VW);
+        } else {
+            float acc = 0.f;
+            for (int q = q0; q < q1; ++q)
+                acc += d_sdf[p0 + q];
+            o[SDF_H] = accumulate ? o[SDF_H] + acc : acc;
+        }
     }
 }
 

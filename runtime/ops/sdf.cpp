@@ -260,16 +260,19 @@ void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Te
     const Kernel& k_t = kernel(ctx, c, "sdf_transpose_weights");
     const Kernel& k_pts = kernel(ctx, c, "sdf_backward_points");
     const Kernel& k_dw = kernel(ctx, c, "sdf_weight_grad");
-    const Kernel& k_dwo = kernel(ctx, c, "sdf_weight_grad_out");
     const Kernel& k_red = kernel(ctx, c, "sdf_reduce_partials");
     const std::size_t wg = local_size(k_pts, c.tun.work_group);
     const std::size_t gwg = local_size(k_dw, c.tun.grad_work_group);
-    const std::size_t gwgo = local_size(k_dwo, c.tun.grad_work_group);
     const std::size_t rwg = local_size(k_red, 64);
+    // Work-items of sdf_weight_grad (see the kernel): row blocks of every layer, then the output.
+    const std::size_t col_blocks = static_cast<std::size_t>(H / c.vw / c.jv);
+    const std::size_t grad_items =
+        static_cast<std::size_t>((Cf + c.kb) / c.kb) * col_blocks +
+        static_cast<std::size_t>(L - 1) * static_cast<std::size_t>((H + c.kb) / c.kb) * col_blocks +
+        static_cast<std::size_t>(H / c.vw + 1);
 
     ctx.launch(k_t, Range(wt_elems), Range(local_size(k_t, 64)), params, ws.weights_t);
     const float scale = coord_scale(d), offset = coord_offset(d);
-    const int col_blocks = H / c.vw / c.jv;
     for (int p0 = 0; p0 < P; p0 += np) {
         const int n = std::min(np, P - p0);
         const std::size_t items = (static_cast<std::size_t>(n) + c.pb - 1) / c.pb;
@@ -277,21 +280,18 @@ void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Te
                    d_features ? *d_features : d_sdf, ws.saved, ws.d_features,
                    d_points ? *d_points : d_sdf, p0, n, np, d.plane.resolution, scale, offset,
                    d.beta, d_features ? 1 : 0, d_points ? 1 : 0);
+        // One segment: the sums go straight into d_params. Several (GPUs, for parallelism):
+        // per-segment sums, then added in segment order.
         const int segs = std::min(S, n);
         const int seg_len = (n + segs - 1) / segs;
-        const std::vector<SdfLayerOffsets> layout = sdf_param_layout(d);
-        for (int l = 0; l < L; ++l) {
-            const int K = l == 0 ? Cf : H;
-            const int a_off = l == 0 ? 0 : np * Cf + (l - 1) * np * H;
-            const int dz_off = np * Cf + L * np * H + l * np * H;
-            const std::size_t row_blocks = static_cast<std::size_t>((K + c.kb) / c.kb);
-            ctx.launch(k_dw, Range(row_blocks * col_blocks, static_cast<std::size_t>(segs)),
-                       Range(gwg, 1), ws.saved, ws.partial, a_off, dz_off, K, n, seg_len,
-                       static_cast<int>(layout[l].weight));
+        if (segs == 1) {
+            ctx.launch(k_dw, Range(grad_items, 1), Range(gwg, 1), ws.saved, d_sdf, d_params, p0, n,
+                       np, seg_len, 1);
+        } else {
+            ctx.launch(k_dw, Range(grad_items, static_cast<std::size_t>(segs)), Range(gwg, 1),
+                       ws.saved, d_sdf, ws.partial, p0, n, np, seg_len, 0);
+            ctx.launch(k_red, Range(c.nparams), Range(rwg), d_params, ws.partial, segs);
         }
-        ctx.launch(k_dwo, Range(static_cast<std::size_t>(H / c.vw + 1), segs), Range(gwgo, 1),
-                   ws.saved, d_sdf, ws.partial, np * Cf + (L - 1) * np * H, p0, n, seg_len);
-        ctx.launch(k_red, Range(c.nparams), Range(rwg), d_params, ws.partial, segs);
     }
     if (d_planes) {
         const Tensor dfeat = ws.d_features.prefix({static_cast<std::int64_t>(P), Cf});
