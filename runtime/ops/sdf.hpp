@@ -13,6 +13,11 @@
 // and pre-activation gradients to the workspace; every weight-gradient entry is then summed by a
 // single work-item in point order (per segment), and the segments are added in order. No float
 // atomics; the same inputs on the same device give bit-identical gradients.
+//
+// Numerics: softplus(z) = max(z, 0) + log1p(exp(-beta |z|)) / beta with the kernel's own exp and
+// log1p (Cephes polynomials, ~1-2 ulp; exp(-t) for t > 80 is taken as 0 and slopes below e^-30
+// as 0, so that no subnormal enters the arithmetic; NaN propagates). Compared with a double
+// host reference the sdf agrees to ~1e-6 absolute at |sdf| ~ 1.
 #pragma once
 
 #include "runtime/context.hpp"
@@ -90,6 +95,7 @@ struct SdfWorkspace {
     Tensor partial;    // [segments, sdf_param_count]: per-segment weight-gradient sums
     Tensor weights_t;  // the hidden weights transposed, for back-propagation
     Tensor d_features; // [P, Cf]: the gradient wrt the looked-up features after a backward
+                       // (sized for the whole P: 4 P Cf bytes, 400 MB at P = 2^20, Cf = 96)
     TriplaneWorkspace triplane;
 };
 
