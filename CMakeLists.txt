@@ -31,6 +31,7 @@ add_subdirectory(kernels)
 add_subdirectory(runtime)
 
 if(NOT GCRAY_KERNELS_ONLY)
+  add_subdirectory(model)
   add_subdirectory(examples)
   if(GCRAY_BUILD_BENCH)
     add_subdirectory(bench)

@@ -29,6 +29,16 @@ foreach(src IN LISTS GCRAY_OPS_TESTS)
   gcray_add_test(ops_${stem} ${src})
 endforeach()
 
+# Host-side model code: geometry, scenes, metrics (not part of the kernels-only build).
+if(TARGET gcray_model)
+  file(GLOB GCRAY_MODEL_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/model/*.cpp)
+  foreach(src IN LISTS GCRAY_MODEL_TESTS)
+    get_filename_component(stem ${src} NAME_WE)
+    gcray_add_test(model_${stem} ${src})
+    target_link_libraries(model_${stem} PRIVATE gcray_model)
+  endforeach()
+endif()
+
 # The command-line tool's exit codes and messages (not part of the kernels-only build).
 if(TARGET gcray)
   add_test(NAME cli.exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/exit_codes.sh

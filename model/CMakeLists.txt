@@ -1,0 +1,12 @@
+# model/: host-side geometry (rays and cameras, Eigen; homography through OpenCV), scene objects,
+# metrics, and later the layers, model, trainer and inference pipeline on top of runtime/.
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core calib3d)
+
+file(GLOB_RECURSE GCRAY_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(gcray_model STATIC ${GCRAY_MODEL_SOURCES})
+add_library(gcray::model ALIAS gcray_model)
+target_link_libraries(gcray_model PUBLIC gcray_runtime Eigen3::Eigen ${OpenCV_LIBS}
+                                  PRIVATE $<BUILD_INTERFACE:gcray_warnings>)
+target_include_directories(gcray_model SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+set_target_properties(gcray_model PROPERTIES LINKER_LANGUAGE CXX)
