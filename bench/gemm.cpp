@@ -26,6 +26,7 @@ const char* kUsage = "usage: bench_gemm [options]\n"
                      "  Times C = A*B (f32, row-major) with our kernels, OpenBLAS cblas_sgemm and\n"
                      "  CLBlast Gemm. --rounds N (default 3): timing blocks per implementation,\n"
                      "  interleaved, so slow phases of a shared machine hit all three alike.\n"
+                     "  --only square|model: run one kind of case.\n"
                      "  'others': share of the machine's CPUs that other processes used while the\n"
                      "  row was timed (rows with a large share are not comparable in GF/s).\n";
 
@@ -99,9 +100,12 @@ double median(std::vector<double> v) {
 int main(int argc, char** argv) {
     bench::BenchOptions opt = bench::parse_options(argc, argv, kUsage);
     int rounds = 3;
+    std::string only; // "square" or "model": run that kind of case only
     for (std::size_t i = 0; i < opt.rest.size(); ++i) {
         if (opt.rest[i] == "--rounds" && i + 1 < opt.rest.size()) {
             rounds = std::max(1, std::atoi(opt.rest[++i].c_str()));
+        } else if (opt.rest[i] == "--only" && i + 1 < opt.rest.size()) {
+            only = opt.rest[++i];
         } else {
             std::fprintf(stderr, "unknown option '%s'\n%s", opt.rest[i].c_str(), kUsage);
             return 1;
@@ -130,6 +134,10 @@ int main(int argc, char** argv) {
             {2048, 384, 384, false, true, "model"},     {2048, 384, 384, true, false, "model"},
             {512, 768, 768, false, true, "model"},      {768, 768, 512, true, false, "model"},
         };
+        if (!only.empty())
+            cases.erase(std::remove_if(cases.begin(), cases.end(),
+                                       [&](const Case& c) { return only != c.what; }),
+                        cases.end());
         if (opt.quick)
             cases = {{256, 256, 256, false, false, "square"},
                      {1024, 1024, 1024, false, false, "square"},
