@@ -39,6 +39,16 @@ if(TARGET gcray_model)
   endforeach()
 endif()
 
+# File formats: meshes, images, cameras, marching cubes (not part of the kernels-only build).
+if(TARGET gcray_io)
+  file(GLOB GCRAY_IO_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)
+  foreach(src IN LISTS GCRAY_IO_TESTS)
+    get_filename_component(stem ${src} NAME_WE)
+    gcray_add_test(io_${stem} ${src})
+    target_link_libraries(io_${stem} PRIVATE gcray_io)
+  endforeach()
+endif()
+
 # The command-line tool's exit codes and messages (not part of the kernels-only build).
 if(TARGET gcray)
   add_test(NAME cli.exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/exit_codes.sh
