@@ -58,14 +58,18 @@
 #define GEMM_EPI_GELU 2 // apply GELU last
 #define GEMM_EPI_PRE 4  // store the value before GELU in pre
 
+// GELU, tanh approximation, written as x * sigmoid(2u) = x / (1 + exp(-2u)) with
+// u = sqrt(2/pi) (x + 0.044715 x^3): equal to 0.5 x (1 + tanh(u)) in exact arithmetic, but it does
+// not cancel for large negative x (some drivers' tanh saturates short of -1), and it is the same
+// expression as kernels/activation.cl, so the fused epilogue and the standalone op agree.
 float gemm_gelu(const float x) {
-    const float k0 = 0.7978845608028654f; // sqrt(2/pi)
-    return 0.5f * x * (1.0f + tanh(k0 * fma(0.044715f * x, x * x, x)));
+    const float u = 0.7978845608028654f * fma(0.044715f * x, x * x, x); // sqrt(2/pi) (...)
+    return x / (1.0f + exp(-2.0f * u));
 }
 
 VECF gemm_gelu_v(const VECF x) {
-    const float k0 = 0.7978845608028654f;
-    return 0.5f * x * (1.0f + tanh(k0 * fma(0.044715f * x, x * x, x)));
+    const VECF u = 0.7978845608028654f * fma(0.044715f * x, x * x, x);
+    return x / (1.0f + exp(-2.0f * u));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 // Context creation, allocation, transfers and the checked launch path.
 #include "runtime/context.hpp"
 
+#include <algorithm>
 #include <sstream>
 
 namespace gcray {
@@ -34,6 +35,7 @@ Context::~Context() {
     if (queue_ != nullptr)
         clFinish(queue_);
     profiler_.clear();
+    scratch_.clear();
     for (auto& kv : kernels_)
         clReleaseKernel(kv.second.handle);
     kernels_.clear();
@@ -94,6 +96,21 @@ std::shared_ptr<MemObject> Context::allocate(std::size_t bytes) {
 Tensor Context::tensor(Shape shape, DType dtype, std::string name) {
     const std::size_t bytes = shape_numel(shape) * dtype_size(dtype);
     return Tensor(allocate(bytes), nullptr, 0, std::move(shape), dtype, std::move(name));
+}
+
+Tensor Context::scratch(const std::string& key, std::size_t elements, DType dtype) {
+    const std::size_t bytes = std::max<std::size_t>(elements, 1) * dtype_size(dtype);
+    ScratchBuffer& b = scratch_[key];
+    if (b.bytes < bytes) {
+        // A quarter of headroom so a run of slightly growing calls does not reallocate each time.
+        const std::size_t want = std::max(
+            bytes, std::min(bytes + bytes / 4, static_cast<std::size_t>(device_.max_alloc_bytes)));
+        b.mem.reset(); // release the old buffer before allocating the larger one
+        b.mem = allocate(want);
+        b.bytes = want;
+    }
+    return Tensor(b.mem, nullptr, 0, {static_cast<std::int64_t>(elements)}, dtype,
+                  "scratch." + key);
 }
 
 void Context::write(const Tensor& t, const void* host, std::size_t bytes) {

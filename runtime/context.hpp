@@ -70,6 +70,12 @@ class Context {
     // A raw buffer of `bytes`, rounded up to a non-zero size.
     std::shared_ptr<MemObject> allocate(std::size_t bytes);
 
+    // Scratch memory an op reuses across calls (e.g. packed GEMM panels), owned by this context
+    // and keyed by name: the buffer grows (with headroom) when a call needs more, and is
+    // otherwise reused. The in-order queue orders every launch that uses it, so reuse by the next
+    // call is safe; two live uses of one key within a single call are not.
+    Tensor scratch(const std::string& key, std::size_t elements, DType dtype = DType::f32);
+
     // Blocking host <-> device copies of a whole tensor. Sizes are checked.
     void write(const Tensor& t, const void* host, std::size_t bytes);
     void read(const Tensor& t, void* host, std::size_t bytes);
@@ -123,6 +129,11 @@ class Context {
     std::unique_ptr<ProgramCache> programs_;
     Profiler profiler_;
     std::map<std::string, Kernel> kernels_;
+    struct ScratchBuffer {
+        std::shared_ptr<MemObject> mem;
+        std::size_t bytes = 0;
+    };
+    std::map<std::string, ScratchBuffer> scratch_;
 };
 
 // Rounds n up to a multiple of m (m > 0).

@@ -1,4 +1,4 @@
-// Launchers for kernels/gemm.cl: argument and size checks, panel packing into cached scratch
+// Launchers for kernels/gemm.cl: argument and size checks, panel packing into the context's scratch
 // buffers, then one compute launch (gemm_reg on CPUs, gemm_tiled on GPUs).
 #include "runtime/ops/gemm.hpp"
 
@@ -8,60 +8,12 @@
 #include <climits>
 #include <cstdint>
 #include <memory>
-#include <mutex>
 
 namespace gcray::ops {
 namespace {
 
 [[noreturn]] void fail(const std::string& what) {
     throw InvalidArgument("gemm: " + what);
-}
-
-// Packed panels live in scratch buffers that are reused across calls: allocating (and on CPUs
-// first-touching) megabytes per call would cost more than the packing itself. The launches that
-// use a buffer are ordered by the context's in-order queue, so reuse by the next call is safe.
-// Each buffer retains its cl_context, so a context handle cannot be recycled while an entry for
-// it exists. The cache is never destroyed: releasing buffers from a static destructor could run
-// after the OpenCL driver has shut down.
-class ScratchCache {
-  public:
-    Tensor get(Context& ctx, int slot, std::size_t elements, const char* name) {
-        const std::lock_guard<std::mutex> lock(mutex_);
-        const std::size_t bytes = std::max<std::size_t>(elements, 1) * sizeof(float);
-        auto it = std::find_if(entries_.begin(), entries_.end(), [&](const Entry& e) {
-            return e.context == ctx.cl_ctx() && e.slot == slot;
-        });
-        if (it == entries_.end() || it->bytes < bytes) {
-            if (it != entries_.end())
-                entries_.erase(it);
-            // Grow with headroom so a sequence of slightly larger calls does not reallocate
-            // every time.
-            const std::size_t want = std::min<std::size_t>(
-                bytes + bytes / 4, std::max<std::size_t>(bytes, ctx.device().max_alloc_bytes));
-            entries_.push_back({ctx.cl_ctx(), slot, ctx.allocate(want), want});
-            // Keep the buffers of a few contexts (tests and tools open more than one).
-            if (entries_.size() > kMaxEntries)
-                entries_.erase(entries_.begin());
-            it = entries_.end() - 1;
-        }
-        return Tensor(it->mem, nullptr, 0, {static_cast<std::int64_t>(elements)}, DType::f32, name);
-    }
-
-  private:
-    struct Entry {
-        cl_context context;
-        int slot;
-        std::shared_ptr<MemObject> mem;
-        std::size_t bytes;
-    };
-    static constexpr std::size_t kMaxEntries = 8;
-    std::mutex mutex_;
-    std::vector<Entry> entries_;
-};
-
-ScratchCache& scratch() {
-    static ScratchCache* cache = new ScratchCache; // intentionally never destroyed (see above)
-    return *cache;
 }
 
 std::int64_t ceil_div(std::int64_t a, std::int64_t b) {
@@ -246,11 +198,9 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     const int batch_b = desc.stride_b == 0 ? 1 : batch;
     const int packed_b_one =
         checked_int(static_cast<std::int64_t>(panels_b) * Kp * panel_b, "packed B");
-    const Tensor Bp =
-        scratch().get(ctx, 1,
-                      static_cast<std::size_t>(checked_int(
-                          static_cast<std::int64_t>(packed_b_one) * batch_b, "packed B batch")),
-                      "gemm_packed_b");
+    const Tensor Bp = ctx.scratch(
+        "gemm.packed_b", static_cast<std::size_t>(checked_int(
+                             static_cast<std::int64_t>(packed_b_one) * batch_b, "packed B batch")));
     // Packs a source whose K dimension is contiguous ("kc": B^T, row-major A).
     auto pack_kc = [&](const char* family_kernel, const Tensor& src, const Tensor& dst, int P,
                        int W, int ld, int src_stride, int items) {
@@ -281,11 +231,9 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     if (pack_a) {
         const int packed_a_one =
             checked_int(static_cast<std::int64_t>(panels_a) * Kp * panel_a, "packed A");
-        Ap =
-            scratch().get(ctx, 0,
-                          static_cast<std::size_t>(checked_int(
-                              static_cast<std::int64_t>(packed_a_one) * batch_a, "packed A batch")),
-                          "gemm_packed_a");
+        Ap = ctx.scratch("gemm.packed_a",
+                         static_cast<std::size_t>(checked_int(
+                             static_cast<std::int64_t>(packed_a_one) * batch_a, "packed A batch")));
         a_stride = desc.stride_a == 0 ? 0 : packed_a_one;
         if (desc.trans_a) {
             const Kernel& k = ctx.kernel("gemm", "gemm_pack_a_pc", defines);

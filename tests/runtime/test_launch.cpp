@@ -95,6 +95,22 @@ TEST(Arena, ViewsAreAlignedDisjointAndShareOneLayoutAcrossRoles) {
     EXPECT_EQ(test::download(ctx, grads[b]), std::vector<float>(7, 0.f));
 }
 
+TEST(Scratch, GrowsOnDemandAndIsReusedOtherwise) {
+    Context& ctx = test::context();
+    Tensor a = ctx.scratch("test.scratch", 100);
+    EXPECT_EQ(a.numel(), 100u);
+    Tensor b = ctx.scratch("test.scratch", 80); // fits: the same buffer
+    EXPECT_EQ(a.mem(), b.mem());
+    EXPECT_EQ(b.numel(), 80u);
+    Tensor c = ctx.scratch("test.scratch", 1000); // grows: a new buffer
+    EXPECT_NE(c.mem(), a.mem());
+    EXPECT_EQ(c.numel(), 1000u);
+    ops::fill(ctx, c, 3.f); // usable over its whole extent
+    EXPECT_EQ(test::download(ctx, c), std::vector<float>(1000, 3.f));
+    EXPECT_NE(ctx.scratch("test.other", 10).mem(), ctx.scratch("test.scratch", 10).mem());
+    EXPECT_EQ(ctx.scratch("test.ints", 7, DType::i32).dtype(), DType::i32);
+}
+
 TEST(Tensor, ReshapeAndPrefixCheckSizes) {
     Context& ctx = test::context();
     Tensor t = ctx.tensor({4, 6});
