@@ -36,15 +36,6 @@ struct Case {
     const char* what;
 };
 
-std::vector<float> random_vector(std::size_t n, unsigned seed) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(-1.f, 1.f);
-    std::vector<float> v(n);
-    for (float& x : v)
-        x = u(rng);
-    return v;
-}
-
 // max |got - ref| / max(1, max |ref|)
 double normalised_error(const std::vector<float>& got, const std::vector<float>& ref) {
     double err = 0, scale = 1;
@@ -53,46 +44,6 @@ double normalised_error(const std::vector<float>& got, const std::vector<float>&
         scale = std::max(scale, static_cast<double>(std::fabs(ref[i])));
     }
     return err / scale;
-}
-
-// CPU seconds used by the whole machine (from /proc/stat) and by this process, so each row can
-// say how busy other programs kept the machine while it was timed.
-struct CpuSnapshot {
-    double machine_busy_s = 0, self_s = 0, wall_s = 0;
-};
-
-CpuSnapshot cpu_snapshot() {
-    CpuSnapshot c;
-    if (std::FILE* f = std::fopen("/proc/stat", "r")) {
-        unsigned long long v[8] = {};
-        if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
-                        &v[3], &v[4], &v[5], &v[6], &v[7]) == 8) {
-            const double hz = static_cast<double>(sysconf(_SC_CLK_TCK));
-            const unsigned long long busy = v[0] + v[1] + v[2] + v[5] + v[6] + v[7];
-            c.machine_busy_s = static_cast<double>(busy) / hz;
-        }
-        std::fclose(f);
-    }
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    c.self_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-               1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-    c.wall_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-    return c;
-}
-
-// Share of the machine's CPUs other processes used between two snapshots, in percent.
-double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
-    const double cpus = static_cast<double>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
-    const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
-    return std::max(0.0, 100.0 * others / ((b.wall_s - a.wall_s) * cpus));
-}
-
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
 } // namespace
@@ -147,7 +98,7 @@ int main(int argc, char** argv) {
             // Half a second of 512^3 products first, so clocks, thread pools and page mappings
             // are warm before the first row is timed.
             const int n = 512;
-            const auto a = random_vector(static_cast<std::size_t>(n) * n, 3);
+            const auto a = bench::random_floats(static_cast<std::size_t>(n) * n, 3);
             std::vector<float> host(a.size());
             Tensor t1 = ctx.tensor({n * n}), t2 = ctx.tensor({n * n}), t3 = ctx.tensor({n * n});
             ctx.write(t1, a);
@@ -174,7 +125,7 @@ int main(int argc, char** argv) {
             const std::size_t na = static_cast<std::size_t>(a_rows) * a_cols;
             const std::size_t nb = static_cast<std::size_t>(b_rows) * b_cols;
             const std::size_t nc = static_cast<std::size_t>(c.M) * c.N;
-            const auto A = random_vector(na, 1), B = random_vector(nb, 2);
+            const auto A = bench::random_floats(na, 1), B = bench::random_floats(nb, 2);
             std::vector<float> ref(nc), host_c(nc);
             Tensor ta = ctx.tensor({static_cast<std::int64_t>(na)}, DType::f32, "A");
             Tensor tb = ctx.tensor({static_cast<std::int64_t>(nb)}, DType::f32, "B");
@@ -232,7 +183,7 @@ int main(int argc, char** argv) {
             }
 
             std::vector<double> t_ours, t_ob, t_clb;
-            const CpuSnapshot before = cpu_snapshot();
+            const bench::CpuSnapshot before = bench::cpu_snapshot();
             for (int r = 0; r < rounds; ++r) {
                 const bench::Timing a = bench::time_device(ctx, ours, opt.warmup, opt.reps);
                 const bench::Timing b = bench::time_host(openblas, opt.warmup, opt.reps);
@@ -241,8 +192,9 @@ int main(int argc, char** argv) {
                 t_ob.push_back(b.median_ms);
                 t_clb.push_back(e.median_ms);
             }
-            const double others = others_percent(before, cpu_snapshot());
-            const double ms_ours = median(t_ours), ms_ob = median(t_ob), ms_clb = median(t_clb);
+            const double others = bench::others_percent(before, bench::cpu_snapshot());
+            const double ms_ours = bench::median(t_ours), ms_ob = bench::median(t_ob),
+                         ms_clb = bench::median(t_clb);
             const double flop = 2.0 * c.M * c.N * c.K;
             auto gf = [&](double ms) { return flop / (ms * 1e6); };
             const char* op = c.ta ? (c.tb ? "TT" : "TN") : (c.tb ? "NT" : "NN");

@@ -84,15 +84,6 @@ double cpu_seconds() {
            1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
-std::vector<float> random_vector(std::size_t n, unsigned seed) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(-1.f, 1.f);
-    std::vector<float> v(n);
-    for (float& x : v)
-        x = u(rng);
-    return v;
-}
-
 } // namespace
 
 int main(int argc, char** argv) {
@@ -123,7 +114,7 @@ int main(int argc, char** argv) {
             const std::size_t na = static_cast<std::size_t>(s.M) * s.K;
             const std::size_t nb = static_cast<std::size_t>(s.K) * s.N;
             const std::size_t nc = static_cast<std::size_t>(s.M) * s.N;
-            const auto A = random_vector(na, 1), B = random_vector(nb, 2);
+            const auto A = bench::random_floats(na, 1), B = bench::random_floats(nb, 2);
             std::vector<float> ref(nc);
             auto openblas = [&] {
                 cblas_sgemm(CblasRowMajor, s.ta ? CblasTrans : CblasNoTrans,

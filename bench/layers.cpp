@@ -32,15 +32,6 @@ const char* const kUsage =
     "  --only NAME   run only ops whose name contains NAME\n"
     "  --no-host     skip the host peer\n";
 
-std::vector<float> uniform(std::size_t n, std::uint32_t seed, float lo = -1.f, float hi = 1.f) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(lo, hi);
-    std::vector<float> v(n);
-    for (float& x : v)
-        x = u(rng);
-    return v;
-}
-
 // Runs body(begin, end) over [0, n) split across 2 threads (the PoCL thread count of the runs).
 void parallel_rows(int n, const std::function<void(int, int)>& body) {
     const int half = n / 2;
@@ -114,7 +105,8 @@ int main(int argc, char** argv) {
             const auto nd = static_cast<double>(n);
             const std::string shape = std::to_string(R) + "x" + std::to_string(C);
             const double copy = copy_gbps_for(ctx, n, o);
-            const auto x = uniform(n, 1), dy = uniform(n, 2), g = uniform(C, 3), b = uniform(C, 4);
+            const auto x = random_floats(n, 1), dy = random_floats(n, 2), g = random_floats(C, 3),
+                       b = random_floats(C, 4);
             Tensor tx = ctx.tensor({R, C}), tdy = ctx.tensor({R, C}), out = ctx.tensor({R, C});
             Tensor dx = ctx.tensor({R, C}), tg = ctx.tensor({C}), tb = ctx.tensor({C});
             Tensor mean = ctx.tensor({R}), rstd = ctx.tensor({R}), dg = ctx.tensor({C});
@@ -222,9 +214,9 @@ int main(int argc, char** argv) {
             Tensor tx = ctx.tensor({tn}), ty = ctx.tensor({tn}), out = ctx.tensor({tn}),
                    dx = ctx.tensor({tn});
             Tensor proj = ctx.tensor({B * 6 * C}), dproj = ctx.tensor({B * 6 * C});
-            ctx.write(tx, uniform(n, 7));
-            ctx.write(ty, uniform(n, 8));
-            ctx.write(proj, uniform(static_cast<std::size_t>(B) * 6 * C, 9));
+            ctx.write(tx, random_floats(n, 7));
+            ctx.write(ty, random_floats(n, 8));
+            ctx.write(proj, random_floats(static_cast<std::size_t>(B) * 6 * C, 9));
             const ops::RowVectors shift{proj, 6 * C, 0}, scale{proj, 6 * C, C},
                 gate{proj, 6 * C, 2 * C};
             const ops::RowVectors dshift{dproj, 6 * C, 0}, dscale{dproj, 6 * C, C},
@@ -271,7 +263,7 @@ int main(int argc, char** argv) {
         for (const std::size_t n : flat_sizes) {
             const std::string shape = std::to_string(n);
             const double copy = copy_gbps_for(ctx, n, o);
-            const auto x = uniform(n, 5, -4.f, 4.f), dy = uniform(n, 6);
+            const auto x = random_floats(n, 5, -4.f, 4.f), dy = random_floats(n, 6);
             const auto tn = static_cast<std::int64_t>(n);
             Tensor tx = ctx.tensor({tn}), tdy = ctx.tensor({tn}), out = ctx.tensor({tn});
             Tensor tm = ctx.tensor({tn}), tv = ctx.tensor({tn}), one = ctx.tensor({1});

@@ -36,47 +36,6 @@ const char* const kUsage =
     "  --no-grid      skip the grid mode\n"
     "  --no-blas      skip the OpenBLAS peer\n";
 
-std::vector<float> uniform(std::size_t n, std::uint32_t seed, float lo, float hi) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(lo, hi);
-    std::vector<float> v(n);
-    for (float& x : v)
-        x = u(rng);
-    return v;
-}
-
-// CPU seconds of the whole machine (/proc/stat) and of this process, so that each row can say how
-// much of the machine other programs used while it was timed (this machine is shared).
-struct CpuSnapshot {
-    double machine_busy_s = 0, self_s = 0, wall_s = 0;
-};
-
-CpuSnapshot cpu_snapshot() {
-    CpuSnapshot c;
-    if (std::FILE* f = std::fopen("/proc/stat", "r")) {
-        unsigned long long v[8] = {};
-        if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
-                        &v[3], &v[4], &v[5], &v[6], &v[7]) == 8)
-            c.machine_busy_s = static_cast<double>(v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) /
-                               static_cast<double>(sysconf(_SC_CLK_TCK));
-        std::fclose(f);
-    }
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    c.self_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-               1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-    c.wall_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-    return c;
-}
-
-// Percent of the machine's CPUs that other processes used between two snapshots.
-double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
-    const double cpus = static_cast<double>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
-    const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
-    return std::max(0.0, 100.0 * others / ((b.wall_s - a.wall_s) * cpus));
-}
-
 // time_device / time_host plus the share of the machine that others used meanwhile.
 struct Measured {
     Timing t;
@@ -176,8 +135,8 @@ int main(int argc, char** argv) {
         const int R = 64;
         Tensor pts = ctx.tensor({maxP, 3}), sdf = ctx.tensor({maxP}), dsdf = ctx.tensor({maxP});
         Tensor dpts = ctx.tensor({maxP, 3});
-        ctx.write(pts, uniform(3 * static_cast<std::size_t>(maxP), 1, -1.f, 1.f));
-        ctx.write(dsdf, uniform(static_cast<std::size_t>(maxP), 2, -1.f, 1.f));
+        ctx.write(pts, random_floats(3 * static_cast<std::size_t>(maxP), 1, -1.f, 1.f));
+        ctx.write(dsdf, random_floats(static_cast<std::size_t>(maxP), 2, -1.f, 1.f));
         // The copy peer: 32 M floats each way (256 MB moved), larger than any cache; measured
         // again before each configuration so that the ratios compare like with like.
         const long n_copy = o.quick ? (1L << 22) : (1L << 25);
@@ -203,8 +162,8 @@ int main(int argc, char** argv) {
             Tensor d_planes = ctx.tensor({static_cast<std::int64_t>(n_planes)});
             Tensor params = ctx.tensor({static_cast<std::int64_t>(n_params)});
             Tensor d_params = ctx.tensor({static_cast<std::int64_t>(n_params)});
-            ctx.write(planes, uniform(n_planes, 3, -1.f, 1.f));
-            std::vector<float> prm = uniform(n_params, 4, -1.f, 1.f);
+            ctx.write(planes, random_floats(n_planes, 3, -1.f, 1.f));
+            std::vector<float> prm = random_floats(n_params, 4, -1.f, 1.f);
             for (const auto& l : ops::sdf_param_layout(d))
                 for (std::size_t i = l.weight; i < l.bias; ++i)
                     prm[i] *= 1.7f / std::sqrt(static_cast<float>(l.in));
@@ -233,7 +192,7 @@ int main(int argc, char** argv) {
                 double blas_ms = 0;
                 if (blas) {
                     const std::vector<float> X =
-                        uniform(static_cast<std::size_t>(P) * Cf, 5, -1.f, 1.f);
+                        random_floats(static_cast<std::size_t>(P) * Cf, 5, -1.f, 1.f);
                     std::vector<float> A(static_cast<std::size_t>(P) * d.hidden),
                         B(static_cast<std::size_t>(P) * d.hidden), S(P);
                     const auto layout = ops::sdf_param_layout(d);

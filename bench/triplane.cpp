@@ -26,15 +26,6 @@ const char* const kUsage =
     "  --sum-only    skip the concat forward\n"
     "  --only-c N    only C = N (16 or 32); --only-r N: only R = N (32 or 64)\n";
 
-std::vector<float> uniform(std::size_t n, std::uint32_t seed, float lo, float hi) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<float> u(lo, hi);
-    std::vector<float> v(n);
-    for (float& x : v)
-        x = u(rng);
-    return v;
-}
-
 struct Row {
     std::string op;
     int C, R, P;
@@ -78,13 +69,14 @@ int main(int argc, char** argv) {
         if (o.quick)
             Ps = {1 << 14, 1 << 18};
         const int maxP = Ps.back();
-        const auto pts_host = uniform(3 * static_cast<std::size_t>(maxP), 1, -1.f, 1.f);
+        const auto pts_host = random_floats(3 * static_cast<std::size_t>(maxP), 1, -1.f, 1.f);
         Tensor pts = ctx.tensor({maxP, 3});
         ctx.write(pts, pts_host);
         for (int C : {16, 32}) {
             if (only_c && C != only_c)
                 continue;
-            const auto df_host = uniform(static_cast<std::size_t>(maxP) * 3 * C, 2, -1.f, 1.f);
+            const auto df_host =
+                random_floats(static_cast<std::size_t>(maxP) * 3 * C, 2, -1.f, 1.f);
             Tensor feats = ctx.tensor({maxP, 3 * C}), df = ctx.tensor({maxP, 3 * C});
             ctx.write(df, df_host);
             Tensor d_pts = ctx.tensor({maxP, 3});
@@ -96,7 +88,7 @@ int main(int argc, char** argv) {
                 d.resolution = R;
                 const std::size_t n_planes = 3 * static_cast<std::size_t>(R) * R * C;
                 Tensor planes = ctx.tensor({3, R, R, C}), d_planes = ctx.tensor({3, R, R, C});
-                ctx.write(planes, uniform(n_planes, 3, -1.f, 1.f));
+                ctx.write(planes, random_floats(n_planes, 3, -1.f, 1.f));
                 ops::fill(ctx, d_planes, 0.f);
                 ops::TriplaneWorkspace ws;
                 for (int P : Ps) {

@@ -2,9 +2,13 @@
 #include "bench/support/bench_util.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <random>
+#include <sys/resource.h>
+#include <unistd.h>
 
 namespace gcray::bench {
 
@@ -112,6 +116,50 @@ std::string fmt(double v, int precision) {
     char buf[64];
     std::snprintf(buf, sizeof(buf), "%.*f", precision, v);
     return buf;
+}
+
+std::vector<float> random_floats(std::size_t n, unsigned seed, float lo, float hi) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(lo, hi);
+    std::vector<float> v(n);
+    for (float& x : v)
+        x = u(rng);
+    return v;
+}
+
+double median(std::vector<double> v) {
+    if (v.empty())
+        return 0;
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+CpuSnapshot cpu_snapshot() {
+    CpuSnapshot c;
+    if (std::FILE* f = std::fopen("/proc/stat", "r")) {
+        unsigned long long v[8] = {};
+        // user nice system idle iowait irq softirq steal: busy excludes idle and iowait.
+        if (std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &v[0], &v[1], &v[2],
+                        &v[3], &v[4], &v[5], &v[6], &v[7]) == 8)
+            c.machine_busy_s = static_cast<double>(v[0] + v[1] + v[2] + v[5] + v[6] + v[7]) /
+                               static_cast<double>(sysconf(_SC_CLK_TCK));
+        std::fclose(f);
+    }
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    c.self_s = static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+               1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+    c.wall_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    return c;
+}
+
+double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
+    const double cpus = static_cast<double>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
+    const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
+    const double wall = b.wall_s - a.wall_s;
+    return wall > 0 ? std::max(0.0, 100.0 * others / (wall * cpus)) : 0.0;
 }
 
 } // namespace gcray::bench

@@ -52,4 +52,18 @@ class Csv {
 
 std::string fmt(double v, int precision = 3);
 
+// n floats uniform in [lo, hi) from a fixed seed (inputs for benchmarks).
+std::vector<float> random_floats(std::size_t n, unsigned seed, float lo = -1.f, float hi = 1.f);
+
+double median(std::vector<double> v);
+
+// CPU seconds used by the whole machine (/proc/stat) and by this process at one moment, so a
+// benchmark row can say how busy other programs kept this shared machine while it was timed.
+struct CpuSnapshot {
+    double machine_busy_s = 0, self_s = 0, wall_s = 0;
+};
+CpuSnapshot cpu_snapshot();
+// Percent of the machine's CPUs that other processes used between two snapshots.
+double others_percent(const CpuSnapshot& a, const CpuSnapshot& b);
+
 } // namespace gcray::bench
