@@ -151,10 +151,16 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     if (desc.stride_a < 0 || desc.stride_b < 0 || desc.stride_c < 0)
         fail("batch strides must not be negative");
     const std::int64_t c_one = span(M, N, ldc);
-    if (batch > 1 && desc.stride_c < c_one)
-        fail("stride_c=" + std::to_string(desc.stride_c) + " must be at least " +
-             std::to_string(c_one) + " so the " + std::to_string(batch) +
-             " items of C do not overlap");
+    // Items of C must be disjoint: either stacked (each starts after the previous one ends) or
+    // interleaved within rows (every item's N columns of a row fit in one ldc-wide row), as when
+    // per-head outputs are written straight into a token-major [T, H*D] tensor.
+    const bool stacked = desc.stride_c >= c_one;
+    const bool interleaved = desc.stride_c >= N && (batch - 1) * desc.stride_c + N <= ldc;
+    if (batch > 1 && !stacked && !interleaved)
+        fail("stride_c=" + std::to_string(desc.stride_c) + " makes the " + std::to_string(batch) +
+             " items of C overlap: it must be at least " + std::to_string(c_one) +
+             " (stacked), or at least N=" + std::to_string(N) +
+             " with (batch-1)*stride_c+N <= ldc=" + std::to_string(ldc) + " (interleaved)");
     const int stride_a = checked_int(desc.stride_a, "stride_a");
     const int stride_b = checked_int(desc.stride_b, "stride_b");
     const int stride_c = checked_int(desc.stride_c, "stride_c");

@@ -203,6 +203,19 @@ TEST_P(GemmTransposes, StridedBatch) {
     check_gemm(d, false);
 }
 
+// Per-head products written straight into a token-major [T, H*D] output: batch = heads,
+// stride_c = D, ldc = H*D. The items interleave within rows without overlapping.
+TEST_P(GemmTransposes, InterleavedHeadOutputs) {
+    const auto [ta, tb] = GetParam();
+    GemmDesc d = desc(17, 8, 13, ta, tb);
+    d.batch = 3;
+    d.stride_a = long(d.M) * d.K;
+    d.stride_b = long(d.K) * d.N;
+    d.ldc = 3 * 8 + 5; // H*D plus padding, so the gaps are checked too
+    d.stride_c = 8;
+    check_gemm(d, false);
+}
+
 TEST_P(GemmTransposes, BatchBroadcastsA) {
     const auto [ta, tb] = GetParam();
     GemmDesc d = desc(21, 40, 18, ta, tb);
@@ -426,6 +439,14 @@ TEST_F(GemmErrors, BadDimensions) {
     expect_rejected(g, a, b, c, nullptr, nullptr, "stride_c");
     g.stride_c = 23; // items would overlap
     expect_rejected(g, a, b, test::context().tensor({100}), nullptr, nullptr, "stride_c");
+    g.stride_c = 5; // interleaved but narrower than N = 6
+    g.ldc = 12;
+    expect_rejected(g, a, b, test::context().tensor({100}), nullptr, nullptr, "stride_c");
+    g.stride_c = 6; // interleaved, but the second item runs past ldc = 11
+    g.ldc = 11;
+    expect_rejected(g, a, b, test::context().tensor({100}), nullptr, nullptr, "stride_c");
+    g.ldc = 12; // exactly fits: accepted
+    EXPECT_NO_THROW(ops::gemm(test::context(), g, a, b, test::context().tensor({100})));
     g = d;
     g.stride_a = -1;
     expect_rejected(g, a, b, c, nullptr, nullptr, "negative");
