@@ -13,4 +13,10 @@ foreach(src IN LISTS GCRAY_BENCH_SOURCES)
   add_executable(bench_${stem} ${src})
   target_link_libraries(bench_${stem} PRIVATE gcray_bench_support clblast PkgConfig::OPENBLAS
                                               gcray_warnings)
+  # Stage benchmarks (rendering, mesh distance) use the host-side model and file formats.
+  foreach(lib gcray_model gcray_io)
+    if(TARGET ${lib})
+      target_link_libraries(bench_${stem} PRIVATE ${lib})
+    endif()
+  endforeach()
 endforeach()
