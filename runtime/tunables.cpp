@@ -26,6 +26,16 @@ std::string vendor_family(const DeviceInfo& d) {
     return "other";
 }
 
+int row_group_size(int max_items, int vector_width, int cols) {
+    if (max_items <= 32)
+        return max_items;
+    const int vectors = (std::max(cols, 1) + vector_width - 1) / vector_width;
+    int need = 32;
+    while (need < vectors && need < max_items)
+        need *= 2;
+    return std::min(need, max_items);
+}
+
 bool tunable_match(const DeviceInfo& d, const char* vendor, const char* arch, const char* device,
                    int* specificity) {
     const std::string name = lower(d.name);

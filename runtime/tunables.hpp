@@ -30,6 +30,12 @@ class Defines {
 // The device's vendor family used for default lookups: "pocl", "nvidia", "amd", "intel", "other".
 std::string vendor_family(const DeviceInfo& d);
 
+// Work-items for one row of a row-wise op (layernorm, softmax) whose tunable allows up to
+// max_items per row: max_items itself when it is 32 or fewer (CPUs: one work-item per row), else
+// the smallest power of two from 32 up that covers the row's vectors of vector_width, capped at
+// max_items, so short rows on GPUs do not leave most of a large work-group idle.
+int row_group_size(int max_items, int vector_width, int cols);
+
 // One row of a per-device defaults table. Empty strings match anything; arch and device are
 // case-insensitive substrings of the device name (arch of e.g. "avx512" or "sm_90"-like names).
 template <class Params>

@@ -68,13 +68,7 @@ int block_count(const LayerNormParams& p, int rows) {
 } // namespace
 
 int layernorm_row_local(const LayerNormParams& p, int cols) {
-    if (p.row_local <= 32)
-        return p.row_local;
-    const int vectors = (std::max(cols, 1) + p.vec - 1) / p.vec;
-    int need = 32;
-    while (need < vectors && need < p.row_local)
-        need *= 2;
-    return std::min(need, p.row_local);
+    return row_group_size(p.row_local, p.vec, cols);
 }
 
 LayerNormParams layernorm_params(const DeviceInfo& d) {

@@ -54,13 +54,7 @@ Range local_range(const SoftmaxParams& p, int row_local) {
 } // namespace
 
 int softmax_row_local(const SoftmaxParams& p, int cols) {
-    if (p.row_local <= 32)
-        return p.row_local;
-    const int vectors = (std::max(cols, 1) + p.vec - 1) / p.vec;
-    int need = 32;
-    while (need < vectors && need < p.row_local)
-        need *= 2;
-    return std::min(need, p.row_local);
+    return row_group_size(p.row_local, p.vec, cols);
 }
 
 SoftmaxParams softmax_params(const DeviceInfo& d) {

@@ -65,6 +65,15 @@ TEST(Tunables, MostSpecificRowWins) {
     EXPECT_EQ(pick(amd), 0);
 }
 
+TEST(Tunables, RowGroupSizeCoversTheRowUpToTheCap) {
+    EXPECT_EQ(row_group_size(1, 8, 1000), 1);   // CPU: one work-item per row
+    EXPECT_EQ(row_group_size(16, 4, 1000), 16); // small caps are used as given
+    EXPECT_EQ(row_group_size(256, 4, 1), 32);   // at least 32 on GPUs
+    EXPECT_EQ(row_group_size(256, 4, 129), 64); // 33 vectors -> 64
+    EXPECT_EQ(row_group_size(256, 4, 768), 256);
+    EXPECT_EQ(row_group_size(128, 4, 100000), 128);
+}
+
 TEST(Tunables, DefinesFormatsNameValuePairs) {
     Defines d;
     d.set("TILE_M", 8).set("NEG", -3).flag("USE_LOCAL");
