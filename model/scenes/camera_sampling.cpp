@@ -1,0 +1,74 @@
+// Seeded camera rigs around the origin.
+#include "model/scenes/camera_sampling.hpp"
+
+#include "model/scenes/random.hpp"
+#include "runtime/error.hpp"
+
+#include <cmath>
+#include <string>
+
+namespace gcray::scenes {
+namespace {
+
+constexpr double deg = 3.14159265358979323846 / 180.0;
+
+void check_range(double lo, double hi, const char* name) {
+    if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi)
+        throw InvalidArgument(std::string("camera sampling: ") + name + " range [" +
+                              std::to_string(lo) + ", " + std::to_string(hi) + "] is not valid");
+}
+
+void check(const CameraRanges& r, int width, int height) {
+    if (width <= 0 || height <= 0)
+        throw InvalidArgument("camera sampling: image size " + std::to_string(width) + "x" +
+                              std::to_string(height) + " is not positive");
+    check_range(r.azimuth_min_deg, r.azimuth_max_deg, "azimuth");
+    check_range(r.elevation_min_deg, r.elevation_max_deg, "elevation");
+    check_range(r.distance_min, r.distance_max, "distance");
+    check_range(r.fov_min_deg, r.fov_max_deg, "field of view");
+    if (r.elevation_min_deg <= -89.0 || r.elevation_max_deg >= 89.0)
+        throw InvalidArgument("camera sampling: elevation must stay inside (-89, 89) degrees, "
+                              "or the view direction meets the +z up vector");
+    if (r.fov_min_deg <= 0.0 || r.fov_max_deg >= 180.0)
+        throw InvalidArgument("camera sampling: field of view must be inside (0, 180) degrees");
+    if (!(r.target_jitter >= 0.0) || r.distance_min <= 2.0 * r.target_jitter)
+        throw InvalidArgument("camera sampling: target jitter " + std::to_string(r.target_jitter) +
+                              " must be non-negative and well below the minimum distance");
+}
+
+} // namespace
+
+geom::Camera sample_camera(std::uint64_t seed, int index, int width, int height,
+                           const CameraRanges& ranges) {
+    check(ranges, width, height);
+    if (index < 0)
+        throw InvalidArgument("camera sampling: negative camera index " + std::to_string(index));
+    SplitMix64 rng(derive_seed(seed, static_cast<std::uint64_t>(index)));
+    const double azimuth = deg * rng.uniform(ranges.azimuth_min_deg, ranges.azimuth_max_deg);
+    const double elevation = deg * rng.uniform(ranges.elevation_min_deg, ranges.elevation_max_deg);
+    const double distance = rng.uniform(ranges.distance_min, ranges.distance_max);
+    const double fov = deg * rng.uniform(ranges.fov_min_deg, ranges.fov_max_deg);
+    Eigen::Vector3d jitter;
+    do {
+        jitter = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+    } while (jitter.squaredNorm() > 1.0);
+    const Eigen::Vector3d eye =
+        distance * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                   std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    return geom::Camera::look_at(eye, ranges.target_jitter * jitter, Eigen::Vector3d::UnitZ(), fov,
+                                 width, height);
+}
+
+std::vector<geom::Camera> sample_cameras(std::uint64_t seed, int count, int width, int height,
+                                         const CameraRanges& ranges) {
+    if (count < 1)
+        throw InvalidArgument("camera sampling: camera count " + std::to_string(count) +
+                              " is below 1");
+    std::vector<geom::Camera> cameras;
+    cameras.reserve(static_cast<std::size_t>(count));
+    for (int i = 0; i < count; ++i)
+        cameras.push_back(sample_camera(seed, i, width, height, ranges));
+    return cameras;
+}
+
+} // namespace gcray::scenes
