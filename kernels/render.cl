@@ -1,0 +1,322 @@
+// Renderer kernels (DESIGN.md section 7): one work-item per pixel of N views at W x H, writing
+// RGB (albedo * (ambient + diffuse * max(0, n . l))), mask, camera-space depth (z of the hit, 0 for
+// background) and world normals. render_sdf sphere-traces the flat CSG layout of
+// model/scenes/procedural.hpp; render_mesh casts rays through a flattened BVH of triangles.
+//
+// Work-item g covers view g / (W * H), pixel (i, j) = (g % W, (g / W) % H), whose centre is
+// (i + 0.5, j + 0.5). Outputs: rgb, normal [N, H, W, 3]; mask, depth [N, H, W].
+// Camera c at cams + 16 c: [0..2] centre, [3..11] M = R^T K^-1 row-major (ray direction =
+// normalise(M (u, v, 1))), [12..14] third row of R (camera-space z = r3 . (x - centre)), [15] 0.
+// No barriers, so the early returns of out-of-range work-items are safe everywhere.
+
+#define CAM_FLOATS 16
+#define HEADER_FLOATS 16
+#define PART_FLOATS 28
+
+#ifndef RENDER_STACK
+#define RENDER_STACK 64 // BVH traversal stack entries; the host rejects deeper trees
+#endif
+
+typedef struct {
+    float3 origin, dir;
+    float z_per_t; // camera-space depth per unit of t along the unit direction
+} Ray;
+
+Ray camera_ray(__global const float* cams, const int view, const int i, const int j) {
+    __global const float* c = cams + CAM_FLOATS * view;
+    const float u = (float)i + 0.5f, v = (float)j + 0.5f;
+    const float3 d = (float3)(c[3] * u + c[4] * v + c[5], c[6] * u + c[7] * v + c[8],
+                              c[9] * u + c[10] * v + c[11]);
+    Ray r;
+    r.origin = (float3)(c[0], c[1], c[2]);
+    r.dir = normalize(d);
+    r.z_per_t = c[12] * r.dir.x + c[13] * r.dir.y + c[14] * r.dir.z;
+    return r;
+}
+
+// Lambertian + ambient; light_dir points towards the light (unit).
+void write_pixel(__global float* rgb, __global float* mask, __global float* depth,
+                 __global float* normal, const int g, const int hit, const float z, const float3 n,
+                 const float3 albedo, const float3 light_dir, const float ambient,
+                 const float diffuse, const float3 background) {
+    float3 colour = background;
+    float3 nn = (float3)(0.f, 0.f, 0.f);
+    if (hit) {
+        nn = n;
+        colour = albedo * (ambient + diffuse * fmax(dot(n, light_dir), 0.f));
+    }
+    rgb[3 * g] = colour.x;
+    rgb[3 * g + 1] = colour.y;
+    rgb[3 * g + 2] = colour.z;
+    normal[3 * g] = nn.x;
+    normal[3 * g + 1] = nn.y;
+    normal[3 * g + 2] = nn.z;
+    mask[g] = hit ? 1.f : 0.f;
+    depth[g] = hit ? z : 0.f;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Procedural SDFs. The formulas are those of model/scenes/primitives.cpp, in float.
+
+float seg_dist(const float2 p, const float2 a, const float2 b) {
+    const float2 ab = b - a;
+    const float len2 = dot(ab, ab);
+    const float s = len2 > 0.f ? clamp(dot(p - a, ab) / len2, 0.f, 1.f) : 0.f;
+    return length(p - (a + s * ab));
+}
+
+float primitive_sdf(const int type, const float4 a, const float3 p) {
+    switch (type) {
+    case 0: // sphere
+        return length(p) - a.x;
+    case 1: { // box
+        const float3 q = fabs(p) - a.xyz;
+        return length(fmax(q, (float3)(0.f))) + fmin(fmax(q.x, fmax(q.y, q.z)), 0.f);
+    }
+    case 2: { // capsule
+        const float z = clamp(p.z, -a.x, a.x);
+        return length((float3)(p.x, p.y, p.z - z)) - a.y;
+    }
+    case 3: { // cylinder
+        const float2 d = (float2)(length(p.xy) - a.x, fabs(p.z) - a.y);
+        return fmin(fmax(d.x, d.y), 0.f) + length(fmax(d, (float2)(0.f)));
+    }
+    case 4: // torus
+        return length((float2)(length(p.xy) - a.x, p.z)) - a.y;
+    default: { // cone: meridian triangle (0,-h), (r,-h), (0,h)
+        const float r = a.x, h = a.y;
+        const float2 q = (float2)(length(p.xy), p.z);
+        const float dist = fmin(seg_dist(q, (float2)(0.f, -h), (float2)(r, -h)),
+                                seg_dist(q, (float2)(r, -h), (float2)(0.f, h)));
+        const int inside = fabs(q.y) <= h && q.x <= r * (h - q.y) / (2.f * h);
+        return inside ? -dist : dist;
+    }
+    }
+}
+
+// The CSG distance (left to right: union = min, subtract = max(d, -d_i)) and the part whose
+// surface it is, as ProceduralObject::evaluate_with_part.
+float scene_sdf(__constant const float* scene, const int parts, const float3 x, int* part) {
+    float d = 0.f;
+    int best = 0;
+    for (int k = 0; k < parts; ++k) {
+        __constant const float* q = scene + HEADER_FLOATS + PART_FLOATS * k;
+        const float3 rel = x - (float3)(q[8], q[9], q[10]);
+        const float3 p = (float3)(q[12] * rel.x + q[13] * rel.y + q[14] * rel.z,
+                                  q[16] * rel.x + q[17] * rel.y + q[18] * rel.z,
+                                  q[20] * rel.x + q[21] * rel.y + q[22] * rel.z);
+        const float dk = primitive_sdf((int)q[0], (float4)(q[4], q[5], q[6], q[7]), p);
+        if (k == 0) {
+            d = dk;
+        } else if ((int)q[1] == 0) {
+            if (dk < d) {
+                d = dk;
+                best = k;
+            }
+        } else if (-dk > d) {
+            d = -dk;
+            best = k;
+        }
+    }
+    *part = best;
+    return d;
+}
+
+float3 scene_albedo(__constant const float* scene, const int part, const float3 x) {
+    const int mode = (int)scene[1];
+    const float freq = scene[2];
+    const float3 a = (float3)(scene[4], scene[5], scene[6]);
+    const float3 b = (float3)(scene[8], scene[9], scene[10]);
+    if (mode == 1) {
+        __constant const float* q = scene + HEADER_FLOATS + PART_FLOATS * part;
+        return (float3)(q[24], q[25], q[26]);
+    }
+    if (mode == 2) {
+        const float3 cell = floor(freq * x);
+        const long parity = ((long)cell.x + (long)cell.y + (long)cell.z) & 1;
+        return parity ? b : a;
+    }
+    if (mode == 3) {
+        const float3 s = (float3)(scene[12], scene[13], scene[14]);
+        const long band = (long)floor(freq * dot(s, x));
+        return (band & 1) ? b : a;
+    }
+    return a;
+}
+
+// Sphere tracing clipped to the sphere |x| <= bound: march t += d(x) from where the ray enters
+// it until d < hit_eps (hit), t leaves the sphere or max_steps pass (miss). Normals are the
+// normalised tetrahedral differences of d with step normal_eps.
+__kernel void render_sdf(__global float* restrict rgb,        // [N, H, W, 3]
+                         __global float* restrict mask,       // [N, H, W]
+                         __global float* restrict depth,      // [N, H, W]
+                         __global float* restrict normal,     // [N, H, W, 3]
+                         __global const float* restrict cams, // [N, 16]
+                         __constant const float* scene,       // flat CSG layout
+                         const int parts, const int W, const int H, const int N,
+                         const int max_steps, const float hit_eps, const float normal_eps,
+                         const float bound, const float lx, const float ly, const float lz,
+                         const float ambient, const float diffuse, const float bg_r,
+                         const float bg_g, const float bg_b) {
+    const int g = get_global_id(0);
+    if (g >= W * H * N)
+        return;
+    const int view = g / (W * H), pix = g % (W * H);
+    const Ray r = camera_ray(cams, view, pix % W, pix / W);
+
+    int hit = 0, part = 0;
+    float t = 0.f;
+    const float b = dot(r.origin, r.dir);
+    const float disc = b * b - (dot(r.origin, r.origin) - bound * bound);
+    if (disc > 0.f) {
+        const float s = sqrt(disc);
+        const float t_exit = -b + s;
+        t = fmax(-b - s, 0.f);
+        for (int step = 0; step < max_steps && t <= t_exit; ++step) {
+            const float d = scene_sdf(scene, parts, r.origin + t * r.dir, &part);
+            if (d < hit_eps) {
+                hit = 1;
+                break;
+            }
+            t += d;
+        }
+    }
+    float3 n = (float3)(0.f);
+    float3 albedo = (float3)(0.f);
+    if (hit) {
+        const float3 x = r.origin + t * r.dir;
+        const float e = normal_eps;
+        int ignored;
+        const float3 k0 = (float3)(1.f, -1.f, -1.f), k1 = (float3)(-1.f, -1.f, 1.f),
+                     k2 = (float3)(-1.f, 1.f, -1.f), k3 = (float3)(1.f, 1.f, 1.f);
+        const float3 grad = k0 * scene_sdf(scene, parts, x + e * k0, &ignored) +
+                            k1 * scene_sdf(scene, parts, x + e * k1, &ignored) +
+                            k2 * scene_sdf(scene, parts, x + e * k2, &ignored) +
+                            k3 * scene_sdf(scene, parts, x + e * k3, &ignored);
+        const float len = length(grad);
+        n = len > 0.f ? grad / len : (float3)(0.f);
+        albedo = scene_albedo(scene, part, x);
+    }
+    write_pixel(rgb, mask, depth, normal, g, hit, t * r.z_per_t, n, albedo, (float3)(lx, ly, lz),
+                ambient, diffuse, (float3)(bg_r, bg_g, bg_b));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Triangle meshes. Node k: boxes[8k..8k+2] lo, [8k+4..8k+6] hi; refs[2k] first, refs[2k+1] count.
+// A leaf (count > 0) holds triangle slots [first, first + count); an inner node has its left child
+// at k + 1 and its right child at first (depth-first order, as model/geometry/bvh.hpp).
+// Triangle slot s: tris[12s..] = a, e1 = b - a, e2 = c - a (float4 each, w unused);
+// vnormals[12s..] = the unit normals at a, b, c (used when smooth != 0; else the face normal).
+
+// Entry distance of the ray into a box, or INFINITY when it misses or enters beyond t_max.
+float box_entry(__global const float* box, const float3 o, const float3 inv, const float t_max) {
+    const float3 lo = ((float3)(box[0], box[1], box[2]) - o) * inv;
+    const float3 hi = ((float3)(box[4], box[5], box[6]) - o) * inv;
+    const float3 tmin = fmin(lo, hi), tmax = fmax(lo, hi);
+    const float t0 = fmax(fmax(tmin.x, tmin.y), fmax(tmin.z, 0.f));
+    const float t1 = fmin(fmin(tmax.x, tmax.y), fmin(tmax.z, t_max));
+    return t0 <= t1 ? t0 : INFINITY;
+}
+
+__kernel void render_mesh(__global float* restrict rgb,            // [N, H, W, 3]
+                          __global float* restrict mask,           // [N, H, W]
+                          __global float* restrict depth,          // [N, H, W]
+                          __global float* restrict normal,         // [N, H, W, 3]
+                          __global const float* restrict cams,     // [N, 16]
+                          __global const float* restrict boxes,    // [nodes, 8]
+                          __global const int* restrict refs,       // [nodes, 2]
+                          __global const float* restrict tris,     // [slots, 12]
+                          __global const float* restrict vnormals, // [slots, 12]
+                          const int W, const int H, const int N, const int smooth,
+                          const float alb_r, const float alb_g, const float alb_b, const float lx,
+                          const float ly, const float lz, const float ambient, const float diffuse,
+                          const float bg_r, const float bg_g, const float bg_b) {
+    const int g = get_global_id(0);
+    if (g >= W * H * N)
+        return;
+    const int view = g / (W * H), pix = g % (W * H);
+    const Ray r = camera_ray(cams, view, pix % W, pix / W);
+    // Zero components give +-INFINITY, which the slab test handles (NaN only for a ray lying
+    // exactly in a slab plane, where fmin/fmax pick the other operand).
+    const float3 inv = (float3)(1.f) / r.dir;
+
+    float t_best = INFINITY, u_best = 0.f, v_best = 0.f;
+    int slot_best = -1;
+    int stack[RENDER_STACK];
+    int top = 0;
+    int node = box_entry(boxes, r.origin, inv, INFINITY) < INFINITY ? 0 : -1;
+    while (true) {
+        if (node < 0) {
+            // Pop; a node whose box lies beyond a hit found since it was pushed is skipped.
+            if (top == 0)
+                break;
+            node = stack[--top];
+            if (box_entry(boxes + 8 * node, r.origin, inv, t_best) == INFINITY) {
+                node = -1;
+                continue;
+            }
+        }
+        const int first = refs[2 * node], count = refs[2 * node + 1];
+        if (count > 0) {
+            for (int s = first; s < first + count; ++s) { // Moller-Trumbore, both sides
+                __global const float* tr = tris + 12 * s;
+                const float3 a = (float3)(tr[0], tr[1], tr[2]);
+                const float3 e1 = (float3)(tr[4], tr[5], tr[6]);
+                const float3 e2 = (float3)(tr[8], tr[9], tr[10]);
+                const float3 pv = cross(r.dir, e2);
+                const float det = dot(e1, pv);
+                if (det == 0.f)
+                    continue;
+                const float inv_det = 1.f / det;
+                const float3 tv = r.origin - a;
+                const float u = dot(tv, pv) * inv_det;
+                if (u < 0.f || u > 1.f)
+                    continue;
+                const float3 qv = cross(tv, e1);
+                const float v = dot(r.dir, qv) * inv_det;
+                if (v < 0.f || u + v > 1.f)
+                    continue;
+                const float tt = dot(e2, qv) * inv_det;
+                if (tt > 0.f && tt < t_best) {
+                    t_best = tt;
+                    u_best = u;
+                    v_best = v;
+                    slot_best = s;
+                }
+            }
+            node = -1;
+        } else {
+            // Visit the nearer child first; the farther one waits on the stack. An ordered walk
+            // holds at most depth - 1 entries, and the host rejects trees deeper than the stack.
+            const int left = node + 1, right = first;
+            const float tl = box_entry(boxes + 8 * left, r.origin, inv, t_best);
+            const float tr = box_entry(boxes + 8 * right, r.origin, inv, t_best);
+            const int hit_l = tl < INFINITY, hit_r = tr < INFINITY;
+            if (hit_l && hit_r) {
+                if (top < RENDER_STACK)
+                    stack[top++] = tl <= tr ? right : left;
+                node = tl <= tr ? left : right;
+            } else {
+                node = hit_l ? left : hit_r ? right : -1;
+            }
+        }
+    }
+
+    const int hit = slot_best >= 0;
+    float3 n = (float3)(0.f);
+    if (hit) {
+        __global const float* tr = tris + 12 * slot_best;
+        if (smooth) {
+            __global const float* vn = vnormals + 12 * slot_best;
+            const float w = 1.f - u_best - v_best;
+            n = normalize(w * (float3)(vn[0], vn[1], vn[2]) +
+                          u_best * (float3)(vn[4], vn[5], vn[6]) +
+                          v_best * (float3)(vn[8], vn[9], vn[10]));
+        } else {
+            n = normalize(cross((float3)(tr[4], tr[5], tr[6]), (float3)(tr[8], tr[9], tr[10])));
+        }
+    }
+    write_pixel(rgb, mask, depth, normal, g, hit, t_best * r.z_per_t, n,
+                (float3)(alb_r, alb_g, alb_b), (float3)(lx, ly, lz), ambient, diffuse,
+                (float3)(bg_r, bg_g, bg_b));
+}
