@@ -1,0 +1,96 @@
+// All-or-nothing file writes (temporary sibling + fsync + rename) and whole-file reads.
+#include "io/atomic_file.hpp"
+
+#include "runtime/error.hpp"
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+namespace gcray::io {
+
+namespace fs = std::filesystem;
+
+std::string read_file_bytes(const std::string& path) {
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (!fs::exists(st))
+        throw InvalidArgument(path + ": no such file");
+    if (!fs::is_regular_file(st))
+        throw InvalidArgument(path + ": not a regular file");
+    std::ifstream in(path, std::ios::binary);
+    if (!in)
+        throw InvalidArgument(path + ": cannot open for reading: " + std::strerror(errno));
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    if (in.bad())
+        throw InvalidArgument(path + ": read error");
+    return bytes.str();
+}
+
+namespace {
+
+// Distinct temporary names for concurrent writers in one process (threads) and across processes.
+std::string temporary_sibling(const fs::path& target) {
+    static std::atomic<unsigned> counter{0};
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    return (dir / ("." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+                   std::to_string(counter++)))
+        .string();
+}
+
+// Writes everything or reports errno; retries short writes and EINTR.
+bool write_all(int fd, const char* data, size_t size) {
+    while (size > 0) {
+        const ssize_t n = ::write(fd, data, size);
+        if (n < 0) {
+            if (errno == EINTR)
+                continue;
+            return false;
+        }
+        data += n;
+        size -= static_cast<size_t>(n);
+    }
+    return true;
+}
+
+} // namespace
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+    const fs::path target(path);
+    if (target.filename().empty())
+        throw InvalidArgument(path + ": not a file name");
+    const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+        throw InvalidArgument(path + ": folder " + dir.string() + " does not exist");
+    if (fs::is_directory(target, ec))
+        throw InvalidArgument(path + ": is a folder");
+
+    const std::string temp = temporary_sibling(target);
+    const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (fd < 0)
+        throw InvalidArgument(path + ": cannot create temporary file " + temp + ": " +
+                              std::strerror(errno));
+    const bool written = write_all(fd, bytes.data(), bytes.size()) && ::fsync(fd) == 0;
+    const int write_errno = errno;
+    const bool closed = ::close(fd) == 0;
+    if (!written || !closed) {
+        ::unlink(temp.c_str());
+        throw InvalidArgument(path +
+                              ": cannot write: " + std::strerror(written ? errno : write_errno));
+    }
+    if (::rename(temp.c_str(), path.c_str()) != 0) {
+        const int rename_errno = errno;
+        ::unlink(temp.c_str());
+        throw InvalidArgument(path + ": cannot replace: " + std::strerror(rename_errno));
+    }
+}
+
+} // namespace gcray::io

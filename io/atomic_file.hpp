@@ -1,0 +1,19 @@
+// Whole-file reads and all-or-nothing writes shared by the io/ formats: a write goes to a temporary
+// file in the target's own folder and is renamed over the target, so a crash or a full disk never
+// leaves a half-written file under the final name (DESIGN.md section 11).
+#pragma once
+
+#include <string>
+
+namespace gcray::io {
+
+// The bytes of `path`. Throws InvalidArgument naming the file when it does not exist, is not a
+// regular file, or cannot be read.
+std::string read_file_bytes(const std::string& path);
+
+// Replaces `path` with `bytes` atomically: write + fsync a temporary sibling, then rename(2). The
+// folder must exist. Throws InvalidArgument naming the file on any failure; the temporary file is
+// removed and an existing `path` is left as it was.
+void write_file_atomic(const std::string& path, const std::string& bytes);
+
+} // namespace gcray::io
