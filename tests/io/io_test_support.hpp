@@ -63,7 +63,7 @@ inline std::string read_text(const std::string& path) {
 
 // Runs f, expects InvalidArgument, and that its message contains every part.
 template <class F>
-void expect_invalid(F&& f, std::initializer_list<std::string> parts) {
+void expect_invalid(F&& f, const std::vector<std::string>& parts) {
     try {
         f();
         ADD_FAILURE() << "expected gcray::InvalidArgument, nothing was thrown";
