@@ -44,8 +44,8 @@ void check_shading(const RenderShading& sh, const char* op) {
         throw InvalidArgument(std::string(op) + ": the light direction must be a unit vector");
 }
 
-// One work-item per pixel. PoCL runs a work-group as a loop over its items on one core, so a
-// larger group amortises the scheduling; GPUs want a few warps per group.
+// One work-item per pixel, 64 per group: on the 2-core PoCL CPU 64 beat 16 and 256 (noisy, shared
+// machine); on GPUs 64 is two warps / one wavefront. Not tuned on a GPU yet.
 std::size_t render_local(const DeviceInfo& d) {
     const std::size_t want = 64;
     return want <= d.max_work_group_size ? want : d.max_work_group_size;
