@@ -65,9 +65,10 @@ void render_sdf(Context& ctx, const RenderTargets& out, const Tensor& cameras, c
         throw InvalidArgument(std::string(op) +
                               ": max_steps must be >= 1 and hit_epsilon, normal_epsilon and "
                               "bound_radius finite and positive");
-    if (parts < 1 || parts > 1024)
+    // The scene is __constant memory, which OpenCL guarantees only 64 KiB of: 256 parts fit.
+    if (parts < 1 || parts > 256)
         throw InvalidArgument(std::string(op) + ": part count " + std::to_string(parts) +
-                              " is outside [1, 1024]");
+                              " is outside [1, 256]");
     require_elements(scene, 16 + 28 * static_cast<std::size_t>(parts), DType::f32, op, "scene");
     ctx.launch(ctx.kernel("render", "render_sdf"), Range(pixels), Range(render_local(ctx.device())),
                out.rgb, out.mask, out.depth, out.normal, cameras, scene, parts, size.width,
