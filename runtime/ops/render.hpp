@@ -41,7 +41,7 @@ struct SphereTraceSettings {
 };
 
 // Sphere tracing of the flat layout of model/scenes/procedural.hpp (scene: 16 + 28 * parts
-// floats, read as __constant memory; `parts` must equal its header's count) for size.views
+// floats, read as __constant memory; 1 <= parts <= 256, equal to its header's count) for size.views
 // cameras.
 void render_sdf(Context& ctx, const RenderTargets& out, const Tensor& cameras, const Tensor& scene,
                 int parts, const RenderSize& size, const SphereTraceSettings& trace,
