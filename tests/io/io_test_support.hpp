@@ -8,12 +8,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <initializer_list>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace gcray::io::testing {
 
