@@ -1,0 +1,155 @@
+// bench_mesh_distance: point-mesh signed distance queries/s on a ~100k-triangle closed mesh (a
+// bumpy torus), for uniform points in the bounding box and for points near the surface, with
+// pseudonormal signs and winding-number signs, on 1 and all threads; beside the brute-force
+// peer (every triangle per query) on a subset. Host only: no OpenCL device is used.
+#include "model/geometry/mesh_distance.hpp"
+#include "bench/support/bench_util.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace gcray;
+using namespace gcray::bench;
+using Eigen::Vector3d;
+using gcray::geom::MeshDistance;
+using gcray::geom::SignMethod;
+using gcray::geom::TriangleMesh;
+
+namespace {
+
+const char* const kUsage =
+    "bench_mesh_distance: BVH signed distance vs brute force on a 100k-triangle mesh\n"
+    "usage: bench_mesh_distance [--quick] [--csv FILE] [--reps N] [--warmup N]\n"
+    "  --queries N    queries per timed batch (default 200000)\n";
+
+// Torus with a bumpy tube (radius varies around both circles), nu * nv * 2 triangles.
+TriangleMesh bumpy_torus(int nu, int nv) {
+    TriangleMesh m;
+    const double R = 0.65, r = 0.25;
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
+            const double rr = r * (1.0 + 0.15 * std::sin(5 * u) * std::cos(3 * v));
+            m.vertices.emplace_back((R + rr * std::cos(v)) * std::cos(u),
+                                    (R + rr * std::cos(v)) * std::sin(u), rr * std::sin(v));
+        }
+    const auto id = [&](int i, int j) { return (i % nu) * nv + (j % nv); };
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            m.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+            m.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+        }
+    return m;
+}
+
+std::vector<Vector3d> uniform_points(std::size_t n, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> xy(-1.0, 1.0), z(-0.4, 0.4);
+    std::vector<Vector3d> p(n);
+    for (Vector3d& x : p)
+        x = {xy(rng), xy(rng), z(rng)};
+    return p;
+}
+
+// Random vertices displaced by N(0, 0.01): the samples an SDF loss near the surface uses.
+std::vector<Vector3d> near_points(const TriangleMesh& m, std::size_t n, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> g(0.0, 0.01);
+    std::vector<Vector3d> p(n);
+    for (Vector3d& x : p)
+        x = m.vertices[rng() % m.vertices.size()] + Vector3d(g(rng), g(rng), g(rng));
+    return p;
+}
+
+struct Row {
+    std::string what, points;
+    int threads;
+    double qps, others;
+};
+
+} // namespace
+
+int main(int argc, char** argv) {
+    BenchOptions opt = parse_options(argc, argv, kUsage);
+    std::size_t queries = opt.quick ? 20000 : 200000;
+    for (std::size_t i = 0; i + 1 < opt.rest.size(); ++i)
+        if (opt.rest[i] == "--queries")
+            queries = std::stoul(opt.rest[i + 1]);
+    const int reps = opt.quick ? 2 : opt.reps;
+    const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+
+    const TriangleMesh mesh = bumpy_torus(250, 200);
+    const auto t0 = std::chrono::steady_clock::now();
+    const MeshDistance pseudo(mesh, SignMethod::pseudonormal);
+    const double build_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const MeshDistance winding(mesh, SignMethod::winding_number);
+    std::printf("bench_mesh_distance: host only, %d hardware threads\n", hw);
+    std::printf("mesh: bumpy torus, %zu triangles, %zu vertices; BVH %zu nodes, depth %d, "
+                "build + pseudonormals %.0f ms\n",
+                mesh.faces.size(), mesh.vertices.size(), pseudo.bvh().nodes().size(),
+                pseudo.bvh().depth(), build_ms);
+
+    const std::vector<Vector3d> uniform = uniform_points(queries, 1);
+    const std::vector<Vector3d> near = near_points(mesh, queries, 2);
+    std::vector<double> out(queries);
+    std::vector<Row> rows;
+    const auto measure = [&](const std::string& what, const std::string& points,
+                             const std::vector<Vector3d>& p, int threads,
+                             const std::function<void()>& fn) {
+        const CpuSnapshot a = cpu_snapshot();
+        const Timing t = time_host(fn, opt.warmup, reps);
+        const double others = others_percent(a, cpu_snapshot());
+        rows.push_back(
+            {what, points, threads, static_cast<double>(p.size()) / (t.median_ms * 1e-3), others});
+    };
+    for (const auto& [name, pts] : {std::make_pair(std::string("uniform"), &uniform),
+                                    std::make_pair(std::string("near"), &near)}) {
+        const std::vector<Vector3d>& p = *pts;
+        for (const int th : {1, hw}) {
+            measure("bvh signed (pseudonormal)", name, p, th,
+                    [&] { pseudo.signed_distances(p.data(), p.size(), out.data(), th); });
+            if (th == hw && hw == 1)
+                break;
+        }
+        // One call per point in the given (random) order: no Morton sort, no threads.
+        measure("bvh unsigned, single calls", name, p, 1, [&] {
+            for (std::size_t i = 0; i < p.size(); ++i)
+                out[i] = pseudo.unsigned_distance(p[i]);
+        });
+        const std::size_t wn = std::min<std::size_t>(p.size(), 20000);
+        const std::vector<Vector3d> pw(p.begin(), p.begin() + static_cast<long>(wn));
+        measure("bvh signed (winding number)", name, pw, hw,
+                [&] { winding.signed_distances(pw.data(), pw.size(), out.data(), hw); });
+        // The brute-force peer: every triangle for every query, on a small subset.
+        const std::size_t bn = opt.quick ? 20 : 200;
+        const std::vector<Vector3d> pb(p.begin(), p.begin() + static_cast<long>(bn));
+        measure("brute force unsigned", name, pb, 1, [&] {
+            for (std::size_t i = 0; i < pb.size(); ++i)
+                out[i] = std::sqrt(geom::closest_point_brute_force(mesh, pb[i]).distance_sq);
+        });
+    }
+
+    Csv csv(opt.csv, "what,points,threads,queries_per_s,others_cpu_percent");
+    std::printf("%-30s %-8s %7s %14s %8s\n", "method", "points", "threads", "queries/s", "others%");
+    for (const Row& r : rows) {
+        std::printf("%-30s %-8s %7d %14.0f %8.0f\n", r.what.c_str(), r.points.c_str(), r.threads,
+                    r.qps, r.others);
+        csv.row({r.what, r.points, std::to_string(r.threads), fmt(r.qps, 0), fmt(r.others, 0)});
+    }
+
+    // Accuracy of the winding-number sign path against the exact pseudonormal one.
+    std::size_t disagree = 0;
+    const std::size_t check = std::min<std::size_t>(queries, 20000);
+    for (std::size_t i = 0; i < check; ++i)
+        disagree += (pseudo.signed_distance(near[i]) < 0) != (winding.signed_distance(near[i]) < 0);
+    std::printf("sign disagreements pseudonormal vs winding number on %zu near points: %zu\n",
+                check, disagree);
+    return 0;
+}
