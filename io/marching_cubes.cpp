@@ -42,13 +42,17 @@ geom::TriangleMesh extract(const T* values, std::size_t count, int G, double bou
     if (!std::isfinite(iso))
         throw InvalidArgument("marching_cubes: iso must be finite");
     const double h = 2.0 * bound / (G - 1);
+    // Values within eps of the level move out to level +- eps (keeping their side), so every
+    // vertex sits at least about eps from the grid points of its edge. Otherwise the vertices of
+    // several edges meeting at a grid point on (or within rounding of) the level coincide, and
+    // their triangles collapse, or merge when the mesh is stored as float and read back.
     const T level = static_cast<T>(iso);
-    // Exactly-iso values move just above iso, by more than the float resolution of vertex
-    // coordinates, so that no vertex lands on a grid point (where several edges would each put
-    // one) and no triangle collapses.
-    const T lifted = std::max(static_cast<T>(iso + 1e-4 * h),
-                              std::nextafter(level, std::numeric_limits<T>::infinity()));
-    std::size_t on_level = 0;
+    const T eps = std::max(static_cast<T>(1e-4 * h), std::numeric_limits<T>::min());
+    const T up = std::max(static_cast<T>(level + eps),
+                          std::nextafter(level, std::numeric_limits<T>::infinity()));
+    const T down = std::min(static_cast<T>(level - eps),
+                            std::nextafter(level, -std::numeric_limits<T>::infinity()));
+    std::size_t near_level = 0;
     for (std::size_t i = 0; i < count; ++i) {
         if (!std::isfinite(values[i])) {
             const std::size_t x = i % g, y = i / g % g, z = i / g / g;
@@ -56,18 +60,21 @@ geom::TriangleMesh extract(const T* values, std::size_t count, int G, double bou
                                   std::to_string(x) + ", y " + std::to_string(y) + ", z " +
                                   std::to_string(z) + ") is not finite");
         }
-        on_level += values[i] == level;
+        near_level += values[i] > down && values[i] < up;
     }
 
     using Array = std::conditional_t<std::is_same_v<T, float>, vtkFloatArray, vtkDoubleArray>;
     vtkNew<Array> scalars;
-    if (on_level == 0) {
+    if (near_level == 0) {
         // VTK only reads the grid; save = 1 keeps it from freeing memory it does not own.
         scalars->SetArray(const_cast<T*>(values), static_cast<vtkIdType>(count), 1);
     } else {
         scalars->SetNumberOfValues(static_cast<vtkIdType>(count));
-        for (std::size_t i = 0; i < count; ++i)
-            scalars->SetValue(static_cast<vtkIdType>(i), values[i] == level ? lifted : values[i]);
+        for (std::size_t i = 0; i < count; ++i) {
+            const T v = values[i];
+            scalars->SetValue(static_cast<vtkIdType>(i),
+                              v >= up || v <= down ? v : (v >= level ? up : down));
+        }
     }
     vtkNew<vtkImageData> image;
     image->SetDimensions(G, G, G);

@@ -16,8 +16,10 @@ namespace gcray::io {
 // Faces point outwards (towards increasing SDF, i.e. out of an object whose SDF is negative
 // inside), and every crossed grid edge is one vertex shared by its faces, so the mesh is closed
 // wherever the surface stays inside the grid (a surface cut by the grid's boundary is open
-// there). Grid values exactly equal to iso are treated as 1e-4 h above it, which keeps every
-// vertex strictly inside its edge instead of several vertices on one grid point. Returns an
+// there). Grid values within 1e-4 h of iso are moved out to iso +- 1e-4 h (keeping their side;
+// values equal to iso count as above), so every vertex lies at least about that far inside its
+// edge: the vertices of edges that meet at one grid point stay apart, also in float, and no
+// triangle collapses. The surface moves by at most 1e-4 h for it. Returns an
 // empty mesh when no grid edge crosses iso. Throws InvalidArgument for G < 2, a value count
 // other than G^3, a bound that is not finite and > 0, a non-finite iso, or a NaN or infinite
 // value (named by its grid index).

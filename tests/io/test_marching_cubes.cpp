@@ -1,18 +1,23 @@
 // Marching-cubes tests: a sphere SDF grid gives a closed genus-0 mesh with outward faces whose
 // vertices lie on the sphere within the interpolation error and whose volume is 4/3 pi r^3
 // within 1%; a torus gives genus 1; grid values exactly on the level keep the mesh manifold;
+// values on or within rounding of the level give no slivers and survive a float PLY round trip;
 // float and double grids agree; empty, clipped and bad grids behave as documented.
 #include "io/marching_cubes.hpp"
+#include "io/mesh_io.hpp"
 #include "model/geometry/mesh_distance.hpp"
 #include "runtime/error.hpp"
 
 #include <gtest/gtest.h>
+
+#include <unistd.h>
 
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <set>
 #include <string>
@@ -154,17 +159,35 @@ TEST(MarchingCubes, LatticePointsOnTheSphereGiveNoDegenerateFaces) {
     const int G = 21;
     const double B = 10.0;
     const auto ball = [](const Vector3d& p) { return p.norm() - 5.0; };
-    const std::vector<double> grid = sample(ball, G, B);
+    std::vector<double> grid = sample(ball, G, B);
     ASSERT_EQ(std::count(grid.begin(), grid.end(), 0.0), 30); // (5,0,0) and (3,4,0) patterns
-    const TriangleMesh m = io::marching_cubes(grid, G, B);
-    EXPECT_TRUE(geom::is_closed_oriented_manifold(m));
-    EXPECT_EQ(euler_characteristic(m), 2);
-    double min_area = 1e300;
-    for (const Eigen::Vector3i& f : m.faces)
-        min_area = std::min(min_area, (m.vertices[f[1]] - m.vertices[f[0]])
-                                          .cross(m.vertices[f[2]] - m.vertices[f[0]])
-                                          .norm());
-    EXPECT_GT(min_area, 0.0);
+    // Exactly on the level, and within rounding of it on either side.
+    for (const double offset : {0.0, 1e-13, -1e-13}) {
+        for (double& v : grid)
+            if (std::abs(v) < 1e-9)
+                v = offset;
+        const TriangleMesh m = io::marching_cubes(grid, G, B);
+        EXPECT_TRUE(geom::is_closed_oriented_manifold(m)) << offset;
+        EXPECT_EQ(euler_characteristic(m), 2) << offset;
+        double min_area = 1e300;
+        for (const Eigen::Vector3i& f : m.faces)
+            min_area = std::min(min_area, (m.vertices[f[1]] - m.vertices[f[0]])
+                                              .cross(m.vertices[f[2]] - m.vertices[f[0]])
+                                              .norm());
+        // h = 1 and vertices >= ~1e-4 from grid points: small triangles near a grid point, but
+        // none of rounding size (edges of 1e-4 give |cross| ~ 1e-8).
+        EXPECT_GT(min_area, 1e-9) << offset;
+        // Stored as float32 PLY and read back (which merges identical positions), it stays
+        // the same closed mesh.
+        const std::filesystem::path file = std::filesystem::path(::testing::TempDir()) /
+                                           ("gcray_mc_" + std::to_string(::getpid()) + ".ply");
+        io::write_mesh(file, m);
+        const TriangleMesh back = io::read_mesh(file);
+        std::filesystem::remove(file);
+        EXPECT_EQ(back.vertices.size(), m.vertices.size()) << offset;
+        EXPECT_EQ(back.faces.size(), m.faces.size()) << offset;
+        EXPECT_TRUE(geom::is_closed_oriented_manifold(back)) << offset;
+    }
 }
 
 TEST(MarchingCubes, FloatAndDoubleGridsAgree) {

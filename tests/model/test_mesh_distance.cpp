@@ -275,7 +275,12 @@ TEST(MeshDistance, ThreadedBatchEqualsSerial) {
         ASSERT_EQ(two[i], one[i]);
         ASSERT_EQ(three[i], one[i]);
     }
+    std::vector<double> unsigned_two(points.size());
+    md.unsigned_distances(points.data(), points.size(), unsigned_two.data(), 2);
+    for (std::size_t i = 0; i < points.size(); ++i)
+        ASSERT_EQ(unsigned_two[i], std::abs(one[i]));
     EXPECT_THROW(md.signed_distances(points, -1), InvalidArgument);
+    EXPECT_THROW(md.unsigned_distances(points.data(), 3, nullptr), InvalidArgument);
 }
 
 TEST(MeshManifold, DetectsOpenFlippedAndPinchedMeshes) {
