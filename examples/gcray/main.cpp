@@ -15,6 +15,7 @@ void print_usage(std::FILE* to) {
     std::fprintf(to, "usage: gcray <command> [options]\n\n"
                      "commands:\n"
                      "  devices     list OpenCL platforms and devices\n"
+                     "  render      render procedural or mesh scenes into a dataset folder\n"
                      "  selfcheck   run every kernel once and compare it with a host reference\n\n"
                      "Run 'gcray <command> --help' for a command's options.\n"
                      "Device selection: --device <index|name substring> or $GCRAY_DEVICE.\n");
@@ -37,6 +38,8 @@ int main(int argc, char** argv) {
         }
         if (command == "devices")
             return gcray::cli::run_devices(args);
+        if (command == "render")
+            return gcray::cli::run_render(args);
         if (command == "selfcheck")
             return gcray::cli::run_selfcheck(args);
         std::fprintf(stderr, "gcray: unknown command '%s'\n\n", command.c_str());
