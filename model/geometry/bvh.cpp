@@ -332,6 +332,12 @@ void Bvh::build_wide_nodes() {
 }
 
 ClosestPoint Bvh::closest_point(const Vector3d& p) const {
+    if (!p.allFinite()) { // no box comparison would hold; nothing is closest
+        ClosestPoint none;
+        none.point = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+        none.distance_sq = std::numeric_limits<double>::quiet_NaN();
+        return none;
+    }
     struct Entry {
         int node;
         double d_sq;
@@ -401,8 +407,12 @@ ClosestPoint Bvh::closest_point(const Vector3d& p) const {
 
 std::optional<RayHit> Bvh::intersect(const Vector3d& origin, const Vector3d& direction,
                                      double t_min, double t_max) const {
-    const Vector3d inv = direction.cwiseInverse();
     std::optional<RayHit> hit;
+    // NaN would pass every slab test and walk the whole tree to hit nothing.
+    if (!origin.allFinite() || !direction.allFinite() || direction.isZero(0.0) ||
+        std::isnan(t_min) || std::isnan(t_max))
+        return hit;
+    const Vector3d inv = direction.cwiseInverse();
     double t_best = t_max;
     const auto test_leaf = [&](int first, int count) {
         for (int s = first; s < first + count; ++s) {

@@ -66,11 +66,13 @@ class Bvh {
     // triangles, so the mesh need not outlive it.
     explicit Bvh(const TriangleMesh& mesh, int max_leaf_size = 4);
 
-    // The exact closest point of the mesh to p (ties go to the triangle met first).
+    // The exact closest point of the mesh to p (ties go to the triangle met first). For a
+    // non-finite p: NaN distance and point, face -1.
     ClosestPoint closest_point(const Eigen::Vector3d& p) const;
 
     // The nearest hit with t in (t_min, t_max) along origin + t * direction (direction need not
-    // be unit; t is in its units). Both sides of a triangle are hit.
+    // be unit; t is in its units). Both sides of a triangle are hit. A zero or non-finite ray
+    // hits nothing.
     std::optional<RayHit> intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
                                     double t_min = 0.0,
                                     double t_max = std::numeric_limits<double>::infinity()) const;

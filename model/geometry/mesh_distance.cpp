@@ -250,14 +250,16 @@ double MeshDistance::pseudonormal_sign(const Vector3d& p, const ClosestPoint& c)
 double MeshDistance::signed_distance(const Vector3d& p) const {
     const ClosestPoint c = bvh_.closest_point(p);
     const double d = std::sqrt(c.distance_sq);
-    if (d == 0.0)
-        return 0.0;
+    if (d == 0.0 || c.face < 0) // on the surface, or p not finite (d is NaN)
+        return d;
     const bool inside =
         sign_ == SignMethod::pseudonormal ? pseudonormal_sign(p, c) < 0.0 : winding_number(p) > 0.5;
     return inside ? -d : d;
 }
 
 double MeshDistance::winding_number(const Vector3d& p) const {
+    if (!p.allFinite())
+        return std::numeric_limits<double>::quiet_NaN();
     const auto& nodes = bvh_.nodes();
     std::array<int, Bvh::max_depth + 1> stack;
     int top = 0;

@@ -39,6 +39,7 @@ class MeshDistance {
     // Throws InvalidArgument for an empty mesh, indices out of range or non-finite vertices.
     explicit MeshDistance(const TriangleMesh& mesh, SignMethod sign = SignMethod::automatic);
 
+    // NaN for a non-finite p, here and below.
     double unsigned_distance(const Eigen::Vector3d& p) const;
     // Negative inside. Exactly the unsigned distance in magnitude.
     double signed_distance(const Eigen::Vector3d& p) const;

@@ -321,6 +321,26 @@ TEST(MeshDistance, OpenMeshesFallBackToTheWindingNumber) {
     EXPECT_NEAR(winding_number_exact(open, Vector3d(0.1, -0.2, 0.3)), 1.0, 0.01);
 }
 
+TEST(MeshDistance, NonFiniteQueriesGiveNaN) {
+    const MeshDistance md(icosphere(2, 1));
+    for (const Vector3d& p :
+         {Vector3d(std::nan(""), 0, 0), Vector3d(0, std::numeric_limits<double>::infinity(), 0)}) {
+        EXPECT_TRUE(std::isnan(md.signed_distance(p)));
+        EXPECT_TRUE(std::isnan(md.unsigned_distance(p)));
+        EXPECT_TRUE(std::isnan(md.winding_number(p)));
+        EXPECT_EQ(md.bvh().closest_point(p).face, -1);
+    }
+    std::vector<Vector3d> points(5000, Vector3d(0.1, 0.2, 0.3));
+    points[1234].x() = std::nan("");
+    const std::vector<double> s = md.signed_distances(points);
+    EXPECT_TRUE(std::isnan(s[1234]));
+    EXPECT_LT(s[0], 0.0);
+    const Vector3d o(0, 0, 0);
+    EXPECT_FALSE(md.bvh().intersect(o, Vector3d::Zero()).has_value());
+    EXPECT_FALSE(md.bvh().intersect(o, Vector3d(std::nan(""), 1, 0)).has_value());
+    EXPECT_TRUE(md.bvh().intersect(o, Vector3d(0, 0, 1)).has_value());
+}
+
 TEST(MeshDistance, RejectsBadMeshes) {
     EXPECT_THROW(MeshDistance(TriangleMesh{}), InvalidArgument);
     TriangleMesh m = icosphere(1, 1);
