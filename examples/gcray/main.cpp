@@ -15,6 +15,7 @@ void print_usage(std::FILE* to) {
     std::fprintf(to, "usage: gcray <command> [options]\n\n"
                      "commands:\n"
                      "  devices     list OpenCL platforms and devices\n"
+                     "  eval        score pose sources on a dataset (the paper's tables)\n"
                      "  render      render procedural or mesh scenes into a dataset folder\n"
                      "  selfcheck   run every kernel once and compare it with a host reference\n\n"
                      "Run 'gcray <command> --help' for a command's options.\n"
@@ -38,6 +39,8 @@ int main(int argc, char** argv) {
         }
         if (command == "devices")
             return gcray::cli::run_devices(args);
+        if (command == "eval")
+            return gcray::cli::run_eval(args);
         if (command == "render")
             return gcray::cli::run_render(args);
         if (command == "selfcheck")

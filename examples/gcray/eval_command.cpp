@@ -1,0 +1,208 @@
+// `gcray eval`: the evaluation protocol of DESIGN.md section 9 (model/eval/evaluation.hpp) on a
+// dataset in the on-disk layout of io/dataset.hpp, for one or more pose sources; the paper's
+// tables in Markdown on stdout, every per-subset value as JSON, progress on stderr.
+#include "examples/gcray/commands.hpp"
+
+#include "io/colmap_pose_source.hpp"
+#include "io/dataset.hpp"
+#include "io/eval_report.hpp"
+#include "model/eval/evaluation.hpp"
+#include "model/eval/pose_sources.hpp"
+#include "runtime/error.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace gcray::cli {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kHelp =
+    "usage: gcray eval --data DIR --method M [--method M ...] [--views A:B] [--subsets K]\n"
+    "                  [--seed S] [--out FILE.json] [--markdown FILE.md] [--colmap-timeout S]\n"
+    "                  [--colmap-threads T] [--json]\n\n"
+    "Scores pose sources on the scenes listed in DIR/dataset.json (gcray render's layout):\n"
+    "for each scene and each N in A..B, K ordered view subsets (subset 0 = views 0..N-1,\n"
+    "the others seeded shuffles; the first view of a subset defines the normalised frame).\n"
+    "Prints one Markdown table per metric (rows = methods, columns = N) on stdout.\n\n"
+    "  --method gt-noise[:SIGMA]  ground truth with noise: each rotation turned by SIGMA degrees\n"
+    "                             about a random axis, each centre moved by\n"
+    "                             SIGMA*pi/180 * N(0, I) in the normalised frame (camera 0 at\n"
+    "                             distance 1); gt-noise:R,T sets the two apart (default 0)\n"
+    "  --method colmap            COLMAP (CPU SIFT, exhaustive matching, mapper) on the subset\n"
+    "  --method floor             every camera at the training rig's mean relative pose\n"
+    "  --views A:B                N from A to B inclusive (default 2:8; N > a scene's views is\n"
+    "                             skipped for it)\n"
+    "  --subsets K                subsets per scene and N (default 5)\n"
+    "  --seed S                   subset and noise seed (default 0)\n"
+    "  --out FILE                 JSON: every per-subset value and the aggregates\n"
+    "  --markdown FILE            the tables also to FILE\n"
+    "  --colmap-timeout S         wall-clock limit per COLMAP step in seconds (default 300)\n"
+    "  --colmap-threads T         COLMAP threads (default 2)\n"
+    "  --json                     print the JSON report on stdout instead of the tables\n\n"
+    "Metrics: rotation accuracy @15 deg over ordered pairs, translation accuracy @0.1 in the\n"
+    "normalised frame (GT centre: the stored scene's origin, the object centre; predicted\n"
+    "centre: the least-squares point nearest the predicted optical axes), Umeyama-aligned\n"
+    "camera-centre accuracy @0.1. Unregistered views count as misses; a failed COLMAP run\n"
+    "(crash, timeout, no model) makes all cameras of the subset misses.\n\n"
+    "Exit codes: 0 ok, 1 usage (unknown method, bad option), 2 bad input (missing or\n"
+    "malformed dataset, naming the file).\n";
+
+std::vector<std::string> take_methods(std::vector<std::string>& args) {
+    std::vector<std::string> methods, rest;
+    for (std::size_t i = 0; i < args.size(); ++i) {
+        if (args[i].rfind("--method=", 0) == 0) {
+            methods.push_back(args[i].substr(9));
+        } else if (args[i] == "--method") {
+            if (i + 1 >= args.size() || args[i + 1].rfind("--", 0) == 0)
+                throw UsageError("option --method needs a value");
+            methods.push_back(args[++i]);
+        } else {
+            rest.push_back(args[i]);
+        }
+    }
+    args = rest;
+    return methods;
+}
+
+std::pair<int, int> parse_views(const std::string& text) {
+    const std::size_t colon = text.find(':');
+    try {
+        std::size_t used = 0;
+        const std::string a = colon == std::string::npos ? text : text.substr(0, colon);
+        const std::string b = colon == std::string::npos ? text : text.substr(colon + 1);
+        const int lo = std::stoi(a, &used);
+        if (used != a.size())
+            throw std::invalid_argument(a);
+        const int hi = std::stoi(b, &used);
+        if (used != b.size())
+            throw std::invalid_argument(b);
+        if (lo < 2 || hi < lo)
+            throw std::invalid_argument(text);
+        return {lo, hi};
+    } catch (const std::exception&) {
+        throw UsageError("--views needs A:B with 2 <= A <= B (or one N), got '" + text + "'");
+    }
+}
+
+std::unique_ptr<eval::PoseSource> make_method(const std::string& spec,
+                                              const io::ColmapOptions& colmap) {
+    if (spec == "gt-noise" || spec.rfind("gt-noise:", 0) == 0) {
+        const std::string sigma = spec.size() > 9 ? spec.substr(9) : "";
+        try {
+            return std::make_unique<eval::GtNoisePoseSource>(eval::parse_gt_noise(sigma), spec);
+        } catch (const InvalidArgument& e) {
+            throw UsageError(e.what());
+        }
+    }
+    if (spec == "colmap")
+        return std::make_unique<io::ColmapPoseSource>(colmap);
+    if (spec == "floor")
+        return std::make_unique<eval::FloorPoseSource>();
+    throw UsageError("unknown method '" + spec + "' (gt-noise[:SIGMA], colmap, floor)");
+}
+
+// Scenes of gcray render keep the object centre at the origin; for others the GT centre is the
+// least-squares point nearest the GT axes.
+eval::EvalScene load_eval_scene(const fs::path& folder) {
+    io::LoadOptions load;
+    load.read_images = false;
+    const io::LoadedScene loaded = io::load_scene(folder, load);
+    eval::EvalScene s;
+    s.name = folder.filename().string();
+    for (const io::ViewCamera& v : loaded.scene.cameras) {
+        s.cameras.push_back(v.camera);
+        s.images.push_back((folder / v.image).string());
+    }
+    const bool ours = loaded.scene.object.has_value() ||
+                      (loaded.scene.info && loaded.scene.info->generator.rfind("gcray", 0) == 0);
+    if (!ours)
+        s.centre = std::nullopt;
+    return s;
+}
+
+} // namespace
+
+int run_eval(const std::vector<std::string>& raw_args) {
+    std::vector<std::string> args = raw_args;
+    for (const std::string& a : args)
+        if (a == "--help" || a == "-h") {
+            std::fputs(kHelp, stdout);
+            return kExitOk;
+        }
+    const std::vector<std::string> method_specs = take_methods(args);
+    const Options opt(args, {"help", "json"},
+                      {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
+                       "colmap-threads"});
+    if (!opt.has("data"))
+        throw UsageError("--data DIR is required");
+    if (method_specs.empty())
+        throw UsageError("give at least one --method (gt-noise[:SIGMA], colmap, floor)");
+
+    eval::EvalOptions options;
+    std::tie(options.n_min, options.n_max) = parse_views(opt.get("views", "2:8"));
+    const long subsets = opt.get_int("subsets", 5);
+    if (subsets < 1 || subsets > 1000)
+        throw UsageError("--subsets needs 1 .. 1000");
+    options.subsets = static_cast<int>(subsets);
+    const long seed = opt.get_int("seed", 0);
+    if (seed < 0)
+        throw UsageError("--seed needs an integer >= 0");
+    options.seed = static_cast<std::uint64_t>(seed);
+
+    io::ColmapOptions colmap;
+    const std::string timeout = opt.get("colmap-timeout", "300");
+    char* end = nullptr;
+    colmap.step_timeout_s = std::strtod(timeout.c_str(), &end);
+    if (timeout.empty() || *end != '\0' || !(colmap.step_timeout_s > 0.0) ||
+        !std::isfinite(colmap.step_timeout_s))
+        throw UsageError("--colmap-timeout needs seconds > 0, got '" + timeout + "'");
+    const long threads = opt.get_int("colmap-threads", 2);
+    if (threads < 1 || threads > 256)
+        throw UsageError("--colmap-threads needs 1 .. 256");
+    colmap.num_threads = static_cast<int>(threads);
+
+    std::vector<std::unique_ptr<eval::PoseSource>> owned;
+    std::vector<eval::PoseSource*> methods;
+    for (const std::string& spec : method_specs) {
+        owned.push_back(make_method(spec, colmap));
+        methods.push_back(owned.back().get());
+    }
+
+    const fs::path data = opt.get("data");
+    std::vector<eval::EvalScene> scenes;
+    for (const fs::path& folder : io::read_dataset_index(data))
+        scenes.push_back(load_eval_scene(folder));
+    if (scenes.empty())
+        throw InvalidArgument((data / "dataset.json").string() + ": lists no scenes");
+
+    options.progress = [](const std::string& line) {
+        std::fprintf(stderr, "eval: %s\n", line.c_str());
+        std::fflush(stderr);
+    };
+    const auto start = std::chrono::steady_clock::now();
+    const eval::EvalResult result = eval::evaluate(scenes, methods, options);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    if (opt.has("out"))
+        io::write_eval_json(opt.get("out"), result);
+    if (opt.has("markdown"))
+        io::write_eval_markdown(opt.get("markdown"), result);
+    if (opt.has("json"))
+        std::fputs(io::eval_json(result).c_str(), stdout);
+    else
+        std::fputs(io::eval_markdown(result).c_str(), stdout);
+    std::fprintf(stderr, "eval: %zu scenes, %zu methods, %zu subsets scored in %.1f s\n",
+                 scenes.size(), methods.size(), result.subsets.size(), seconds);
+    return kExitOk;
+}
+
+} // namespace gcray::cli

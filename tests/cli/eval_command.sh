@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Checks `gcray eval`: --help, an unknown method (exit 1), a missing dataset (exit 2, naming
+# dataset.json), and a small end-to-end run on two rendered scenes (N 2:3, 2 subsets, gt-noise)
+# that prints the tables with exact ones for the noiseless source and writes JSON and Markdown.
+# Usage: eval_command.sh <path-to-gcray>
+set -u
+gcray="$1"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail=0
+expect() { # expect <code> <pattern> <args...>
+    local code="$1" pattern="$2"
+    shift 2
+    local out rc
+    out=$("$gcray" "$@" 2>&1)
+    rc=$?
+    if [[ $rc -ne $code ]]; then
+        echo "FAIL: gcray $* exited $rc, expected $code; output: $out"
+        fail=1
+    elif ! grep -q -- "$pattern" <<<"$out"; then
+        echo "FAIL: gcray $* output lacks '$pattern': $out"
+        fail=1
+    else
+        echo "ok: gcray $* -> $rc"
+    fi
+}
+
+expect 0 "usage: gcray eval" eval --help
+expect 0 "eval " --help
+expect 1 "unknown method 'nope'" eval --data "$tmp" --method nope
+expect 1 "at least one --method" eval --data "$tmp"
+expect 1 "gt-noise:x" eval --data "$tmp" --method gt-noise:x
+expect 1 "\-\-views" eval --data "$tmp" --method gt-noise --views 1:3
+expect 2 "dataset.json" eval --data "$tmp/missing" --method gt-noise
+
+data="$tmp/data"
+"$gcray" render --out "$data" --procedural --seeds 0:2 --views 4 --size 32 \
+    --gt-mesh-resolution 0 >/dev/null 2>&1 || { echo "FAIL: render"; exit 1; }
+out=$("$gcray" eval --data "$data" --method gt-noise --method gt-noise:20 --views 2:3 \
+    --subsets 2 --out "$tmp/r.json" --markdown "$tmp/r.md" 2>"$tmp/err")
+rc=$?
+[[ $rc -eq 0 ]] || { echo "FAIL: eval exited $rc: $(cat "$tmp/err")"; fail=1; }
+for want in "### Rotation accuracy @15°" "### Translation accuracy @0.1" \
+    "### Camera-centre accuracy @0.1" "| Method | N=2 | N=3 |" "| gt-noise | 1.000 | 1.000 |" \
+    "| gt-noise:20 |" "2 scenes, 2 subsets per scene and N"; do
+    grep -qF -- "$want" <<<"$out" || { echo "FAIL: tables lack '$want': $out"; fail=1; }
+done
+[[ $(grep -c "| gt-noise | 1.000 | 1.000 |" <<<"$out") -eq 3 ]] ||
+    { echo "FAIL: noiseless gt-noise is not 1 in all three metric tables: $out"; fail=1; }
+grep -q "eval: \[2/2\] proc_000001 gt-noise" "$tmp/err" || { echo "FAIL: no progress"; fail=1; }
+[[ "$(cat "$tmp/r.md")" == "$out" ]] || { echo "FAIL: --markdown differs from stdout"; fail=1; }
+grep -q '"format": "gcray.eval"' "$tmp/r.json" || { echo "FAIL: no JSON report"; fail=1; }
+[[ $(grep -c '"subset":' "$tmp/r.json") -eq 16 ]] ||
+    { echo "FAIL: expected 2 scenes x 2 N x 2 subsets x 2 methods = 16 subsets"; fail=1; }
+"$gcray" eval --data "$data" --method gt-noise --views 2 --subsets 1 --json 2>/dev/null |
+    grep -q '"aggregates"' || { echo "FAIL: --json"; fail=1; }
+
+# A scene whose cameras.json is damaged is named.
+echo "{" >"$data/proc_000001/cameras.json"
+expect 2 "proc_000001/cameras.json" eval --data "$data" --method gt-noise
+
+[[ $fail -eq 0 ]] && echo "all eval checks passed"
+exit $fail

@@ -1,0 +1,232 @@
+// The evaluation protocol on cases with known answers: ground truth without noise scores exactly
+// 1 for every metric and N, large noise scores below 1, subsets are deterministic per seed and
+// cover each N, and the unregistered-view rule gives exact hit counts for a source that drops a
+// camera (and equals metrics::pose_scores when none is dropped).
+#include "model/eval/evaluation.hpp"
+#include "model/eval/pose_sources.hpp"
+#include "model/geometry/rotation.hpp"
+#include "model/metrics/pose_metrics.hpp"
+#include "model/scenes/camera_sampling.hpp"
+#include "runtime/error.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+namespace e = gcray::eval;
+using gcray::InvalidArgument;
+using gcray::geom::Camera;
+
+namespace {
+
+// Cameras looking exactly at the origin, so the GT scene centre (the origin) is also the
+// least-squares point nearest the axes and a perfect prediction is perfect in every metric.
+e::EvalScene scene(std::uint64_t seed, int views) {
+    gcray::scenes::CameraRanges ranges;
+    ranges.target_jitter = 0.0;
+    e::EvalScene s;
+    s.name = "scene_" + std::to_string(seed);
+    s.cameras = gcray::scenes::sample_cameras(seed, views, 64, 64, ranges);
+    return s;
+}
+
+// Ground truth with the cameras at `drop` (subset positions) left out.
+class DroppingSource : public e::PoseSource {
+  public:
+    explicit DroppingSource(std::vector<size_t> drop) : drop_(std::move(drop)) {}
+    std::string name() const override { return "drop"; }
+    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views,
+                          std::uint64_t) override {
+        e::Prediction p;
+        for (size_t i = 0; i < views.size(); ++i)
+            if (std::find(drop_.begin(), drop_.end(), i) == drop_.end())
+                p.cameras.emplace_back(s.cameras[static_cast<size_t>(views[i])]);
+            else
+                p.cameras.emplace_back(std::nullopt);
+        return p;
+    }
+
+  private:
+    std::vector<size_t> drop_;
+};
+
+class ThrowingSource : public e::PoseSource {
+  public:
+    std::string name() const override { return "throws"; }
+    e::Prediction predict(const e::EvalScene&, const std::vector<int>&, std::uint64_t) override {
+        throw std::runtime_error("boom");
+    }
+};
+
+} // namespace
+
+TEST(Evaluation, NoiselessGroundTruthScoresExactlyOne) {
+    e::GtNoisePoseSource exact(e::parse_gt_noise("0"));
+    const e::EvalResult r = e::evaluate({scene(1, 8), scene(2, 8)}, {&exact}, {2, 8, 3, 7, {}});
+    ASSERT_EQ(r.aggregates.size(), 7u);
+    EXPECT_EQ(r.subsets.size(), 2u * 7u * 3u);
+    for (const e::Aggregate& a : r.aggregates) {
+        EXPECT_EQ(a.subsets, 6) << "N=" << a.n;
+        EXPECT_EQ(a.registered, a.cameras);
+        EXPECT_DOUBLE_EQ(a.rotation_accuracy, 1.0) << "N=" << a.n;
+        EXPECT_DOUBLE_EQ(a.translation_accuracy, 1.0) << "N=" << a.n;
+        EXPECT_DOUBLE_EQ(a.centre_accuracy, 1.0) << "N=" << a.n;
+    }
+}
+
+TEST(Evaluation, LargeNoiseScoresBelowOne) {
+    // 30 degrees per camera: most pairs are off by more than 15 degrees; centres move by ~0.5.
+    e::GtNoisePoseSource noisy(e::parse_gt_noise("30"));
+    const e::EvalResult r = e::evaluate({scene(3, 8), scene(4, 8)}, {&noisy}, {2, 8, 3, 0, {}});
+    for (const e::Aggregate& a : r.aggregates) {
+        EXPECT_LT(a.rotation_accuracy, 1.0) << "N=" << a.n;
+        EXPECT_LT(a.translation_accuracy, 1.0) << "N=" << a.n;
+        EXPECT_GE(a.rotation_accuracy, 0.0);
+    }
+    // Exactly 30 degrees about a random axis per camera: every camera's rotation error is 30.
+    const e::EvalScene s = scene(5, 4);
+    const e::Prediction p = noisy.predict(s, {0, 1, 2, 3}, 11);
+    for (size_t i = 0; i < 4; ++i) {
+        const Camera gt = s.cameras[i];
+        // Compare the relative rotation to camera 0, which the normalised frame preserves.
+        if (i > 0) {
+            const double angle = gcray::geom::rotation_angle_deg(p.cameras[i]->R, p.cameras[0]->R);
+            const double gt_angle = gcray::geom::rotation_angle_deg(gt.R, s.cameras[0].R);
+            EXPECT_LE(std::abs(angle - gt_angle), 60.0 + 1e-9);
+        }
+    }
+}
+
+TEST(Evaluation, GtNoiseSpecParametrisation) {
+    const e::GtNoise one = e::parse_gt_noise("5");
+    EXPECT_DOUBLE_EQ(one.rotation_deg, 5.0);
+    EXPECT_NEAR(one.centre_sigma, 5.0 * 3.14159265358979323846 / 180.0, 1e-15);
+    const e::GtNoise two = e::parse_gt_noise("2,0.03");
+    EXPECT_DOUBLE_EQ(two.rotation_deg, 2.0);
+    EXPECT_DOUBLE_EQ(two.centre_sigma, 0.03);
+    EXPECT_DOUBLE_EQ(e::parse_gt_noise("").rotation_deg, 0.0);
+    EXPECT_THROW(e::parse_gt_noise("-1"), InvalidArgument);
+    EXPECT_THROW(e::parse_gt_noise("abc"), InvalidArgument);
+    EXPECT_THROW(e::parse_gt_noise("1,"), InvalidArgument);
+    EXPECT_THROW(e::parse_gt_noise("nan"), InvalidArgument);
+}
+
+TEST(Evaluation, SubsetsAreDeterministicAndCoverEachN) {
+    for (int n = 2; n <= 8; ++n) {
+        const auto a = e::view_subsets(8, n, 5, 42, "proc_000001");
+        const auto b = e::view_subsets(8, n, 5, 42, "proc_000001");
+        EXPECT_EQ(a, b);
+        ASSERT_EQ(a.size(), 5u);
+        for (int v = 0; v < n; ++v)
+            EXPECT_EQ(a[0][static_cast<size_t>(v)], v) << "subset 0 is views 0..N-1";
+        for (const auto& subset : a) {
+            ASSERT_EQ(subset.size(), static_cast<size_t>(n));
+            const std::set<int> unique(subset.begin(), subset.end());
+            EXPECT_EQ(unique.size(), subset.size());
+            EXPECT_GE(*unique.begin(), 0);
+            EXPECT_LT(*unique.rbegin(), 8);
+        }
+    }
+    EXPECT_NE(e::view_subsets(8, 4, 5, 42, "a"), e::view_subsets(8, 4, 5, 43, "a"));
+    EXPECT_NE(e::view_subsets(8, 4, 5, 42, "a"), e::view_subsets(8, 4, 5, 42, "b"));
+    EXPECT_THROW(e::view_subsets(4, 5, 1, 0, "x"), InvalidArgument);
+    EXPECT_THROW(e::view_subsets(8, 1, 1, 0, "x"), InvalidArgument);
+    EXPECT_THROW(e::view_subsets(8, 2, 0, 0, "x"), InvalidArgument);
+}
+
+TEST(Evaluation, ScenesWithFewerViewsSkipLargerN) {
+    e::GtNoisePoseSource exact(e::GtNoise{});
+    const e::EvalResult r = e::evaluate({scene(6, 3)}, {&exact}, {2, 4, 2, 0, {}});
+    ASSERT_EQ(r.aggregates.size(), 3u);
+    EXPECT_EQ(r.aggregates[0].subsets, 2);
+    EXPECT_EQ(r.aggregates[1].subsets, 2);
+    EXPECT_EQ(r.aggregates[2].subsets, 0);
+}
+
+TEST(Evaluation, UnregisteredViewsAreMisses) {
+    const e::EvalScene s = scene(7, 4);
+    std::vector<std::optional<Camera>> pred(s.cameras.begin(), s.cameras.end());
+    // All registered: the same as the metrics on the full set.
+    const e::PartialScores full = e::score_with_failures(pred, s.cameras, Eigen::Vector3d::Zero());
+    const gcray::metrics::PoseScores ref =
+        gcray::metrics::pose_scores(s.cameras, s.cameras, std::nullopt, Eigen::Vector3d::Zero());
+    EXPECT_DOUBLE_EQ(full.rotation_accuracy(), ref.rotation.accuracy);
+    EXPECT_DOUBLE_EQ(full.translation_accuracy(), ref.translation.accuracy);
+    EXPECT_DOUBLE_EQ(full.centre_accuracy(), ref.centre.accuracy);
+
+    // Camera 2 missing: 3*2 of 12 ordered pairs, cameras 1 and 3 of 3 others, 3 of 4 centres.
+    pred[2] = std::nullopt;
+    const e::PartialScores one = e::score_with_failures(pred, s.cameras, Eigen::Vector3d::Zero());
+    EXPECT_EQ(one.registered, 3);
+    EXPECT_EQ(one.rotation_hits, 6);
+    EXPECT_EQ(one.rotation_total, 12);
+    EXPECT_DOUBLE_EQ(one.rotation_accuracy(), 0.5);
+    EXPECT_EQ(one.translation_hits, 2);
+    EXPECT_EQ(one.translation_total, 3);
+    EXPECT_EQ(one.centre_hits, 3);
+    EXPECT_DOUBLE_EQ(one.centre_accuracy(), 0.75);
+
+    // Camera 0 missing: camera 1 becomes the frame; the others still score.
+    pred[2] = s.cameras[2];
+    pred[0] = std::nullopt;
+    const e::PartialScores first = e::score_with_failures(pred, s.cameras, Eigen::Vector3d::Zero());
+    EXPECT_EQ(first.rotation_hits, 6);
+    EXPECT_EQ(first.translation_hits, 2);
+    EXPECT_EQ(first.centre_hits, 3);
+
+    // One camera left: nothing to compare, every metric is 0.
+    pred = {s.cameras[0], std::nullopt, std::nullopt, std::nullopt};
+    const e::PartialScores lone = e::score_with_failures(pred, s.cameras, Eigen::Vector3d::Zero());
+    EXPECT_EQ(lone.rotation_accuracy() + lone.translation_accuracy() + lone.centre_accuracy(), 0.0);
+
+    EXPECT_THROW(e::score_with_failures({s.cameras[0]}, {s.cameras[0]}, std::nullopt),
+                 InvalidArgument);
+    EXPECT_THROW(e::score_with_failures(pred, {s.cameras[0], s.cameras[1]}, std::nullopt),
+                 InvalidArgument);
+}
+
+TEST(Evaluation, DroppingSourceGivesExactAggregates) {
+    // Always drop subset position 1: at N, (N-1)(N-2) of N(N-1) pairs, N-2 of N-1, N-1 of N.
+    DroppingSource drop({1});
+    const e::EvalResult r = e::evaluate({scene(8, 8)}, {&drop}, {2, 8, 2, 3, {}});
+    for (const e::Aggregate& a : r.aggregates) {
+        const double n = a.n;
+        EXPECT_NEAR(a.rotation_accuracy, (n - 2.0) / n, 1e-12) << "N=" << a.n;
+        EXPECT_NEAR(a.translation_accuracy, (n - 2.0) / (n - 1.0), 1e-12) << "N=" << a.n;
+        EXPECT_NEAR(a.centre_accuracy, n == 2 ? 0.0 : (n - 1.0) / n, 1e-12) << "N=" << a.n;
+        EXPECT_EQ(a.registered, a.cameras - a.subsets);
+    }
+}
+
+TEST(Evaluation, ThrowingSourceIsAFailedSubsetNotACrash) {
+    ThrowingSource bad;
+    const e::EvalResult r = e::evaluate({scene(9, 3)}, {&bad}, {2, 3, 1, 0, {}});
+    ASSERT_EQ(r.subsets.size(), 2u);
+    for (const e::SubsetResult& s : r.subsets) {
+        EXPECT_EQ(s.status, "error");
+        EXPECT_EQ(s.reason, "boom");
+        EXPECT_EQ(s.rotation_accuracy, 0.0);
+    }
+    EXPECT_EQ(r.aggregates[0].failed, 1);
+    EXPECT_THROW(e::evaluate({}, {&bad}, {}), InvalidArgument);
+    EXPECT_THROW(e::evaluate({scene(9, 3)}, {}, {}), InvalidArgument);
+    EXPECT_THROW(e::evaluate({scene(9, 3)}, {&bad}, {1, 3, 1, 0, {}}), InvalidArgument);
+}
+
+TEST(Evaluation, FloorPredictsTheMeanPose) {
+    e::FloorPoseSource floor(200);
+    EXPECT_TRUE(gcray::geom::is_rotation(floor.mean_relative_pose().R, 1e-9));
+    const e::EvalScene s = scene(10, 5);
+    const e::Prediction p = floor.predict(s, {3, 1, 4}, 0);
+    ASSERT_EQ(p.cameras.size(), 3u);
+    EXPECT_TRUE(p.cameras[0]->R.isIdentity(0.0));
+    EXPECT_EQ(p.cameras[0]->t, Eigen::Vector3d(0.0, 0.0, 1.0));
+    EXPECT_EQ(p.cameras[1]->R, p.cameras[2]->R);
+    EXPECT_EQ(p.cameras[1]->t, p.cameras[2]->t);
+    const e::EvalResult r = e::evaluate({s}, {&floor}, {2, 5, 2, 0, {}});
+    for (const e::Aggregate& a : r.aggregates) {
+        EXPECT_GE(a.rotation_accuracy, 0.0);
+        EXPECT_LE(a.rotation_accuracy, 1.0);
+    }
+}
