@@ -1,4 +1,4 @@
-// Generators for sphere and box meshes.
+// Generators for sphere, box and torus meshes.
 #include "model/geometry/mesh_primitives.hpp"
 
 #include "runtime/error.hpp"
@@ -104,6 +104,30 @@ TriangleMesh box_mesh(const Eigen::Vector3d& half_extents, const Eigen::Vector3d
     mesh.faces = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
                   {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}};
     return mesh;
+}
+
+TriangleMesh torus_mesh(double major, double minor, int nu, int nv) {
+    if (nu < 3 || nv < 3)
+        throw InvalidArgument("torus_mesh: needs nu >= 3 and nv >= 3, got " + std::to_string(nu) +
+                              " and " + std::to_string(nv));
+    if (!(minor > 0.0) || !(major > minor) || !std::isfinite(major))
+        throw InvalidArgument("torus_mesh: needs 0 < minor < major");
+    TriangleMesh m;
+    const double two_pi = 2.0 * M_PI;
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            const double u = two_pi * i / nu, v = two_pi * j / nv;
+            m.vertices.emplace_back((major + minor * std::cos(v)) * std::cos(u),
+                                    (major + minor * std::cos(v)) * std::sin(u),
+                                    minor * std::sin(v));
+        }
+    const auto id = [&](int i, int j) { return (i % nu) * nv + (j % nv); };
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            m.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+            m.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+        }
+    return m;
 }
 
 TriangleMesh transformed(const TriangleMesh& mesh, double scale,

@@ -21,6 +21,10 @@ TriangleMesh uv_sphere(int stacks, int slices, double radius = 1.0,
 TriangleMesh box_mesh(const Eigen::Vector3d& half_extents,
                       const Eigen::Vector3d& centre = Eigen::Vector3d::Zero());
 
+// Torus around the z axis: tube radius `minor` at distance `major` from the axis, nu >= 3 segments
+// around the axis and nv >= 3 around the tube (2 nu nv triangles).
+TriangleMesh torus_mesh(double major, double minor, int nu, int nv);
+
 // x -> scale * x + translation applied to every vertex.
 TriangleMesh transformed(const TriangleMesh& mesh, double scale,
                          const Eigen::Vector3d& translation = Eigen::Vector3d::Zero());

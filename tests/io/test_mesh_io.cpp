@@ -5,6 +5,7 @@
 #include "io/mesh_io.hpp"
 #include "model/geometry/mesh_distance.hpp"
 #include "model/geometry/mesh_normalize.hpp"
+#include "model/geometry/mesh_primitives.hpp"
 #include "runtime/error.hpp"
 
 #include <gtest/gtest.h>
@@ -31,48 +32,6 @@ using gcray::geom::TriangleMesh;
 namespace fs = std::filesystem;
 
 namespace {
-
-TriangleMesh icosphere(int levels, double radius) {
-    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-    TriangleMesh m;
-    for (const Vector3d& v :
-         {Vector3d(-1, t, 0), Vector3d(1, t, 0), Vector3d(-1, -t, 0), Vector3d(1, -t, 0),
-          Vector3d(0, -1, t), Vector3d(0, 1, t), Vector3d(0, -1, -t), Vector3d(0, 1, -t),
-          Vector3d(t, 0, -1), Vector3d(t, 0, 1), Vector3d(-t, 0, -1), Vector3d(-t, 0, 1)})
-        m.vertices.push_back(v.normalized() * radius);
-    m.faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-               {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-               {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-    for (int l = 0; l < levels; ++l) {
-        std::map<std::pair<int, int>, int> mid;
-        const auto midpoint = [&](int a, int b) {
-            const auto key = std::minmax(a, b);
-            const auto it = mid.find(key);
-            if (it != mid.end())
-                return it->second;
-            m.vertices.push_back((m.vertices[a] + m.vertices[b]).normalized() * radius);
-            return mid[key] = static_cast<int>(m.vertices.size()) - 1;
-        };
-        std::vector<Eigen::Vector3i> faces;
-        for (const Eigen::Vector3i& f : m.faces) {
-            const int ab = midpoint(f[0], f[1]), bc = midpoint(f[1], f[2]),
-                      ca = midpoint(f[2], f[0]);
-            faces.push_back({f[0], ab, ca});
-            faces.push_back({f[1], bc, ab});
-            faces.push_back({f[2], ca, bc});
-            faces.push_back({ab, bc, ca});
-        }
-        m.faces = faces;
-    }
-    return m;
-}
-
-double signed_volume(const TriangleMesh& m) {
-    double v = 0;
-    for (const Eigen::Vector3i& f : m.faces)
-        v += m.vertices[f[0]].dot(m.vertices[f[1]].cross(m.vertices[f[2]])) / 6.0;
-    return v;
-}
 
 // A fresh folder per test, removed afterwards.
 class MeshIo : public ::testing::Test {
@@ -128,14 +87,14 @@ void expect_unit_cube(const TriangleMesh& m) {
     EXPECT_EQ(m.vertices.size(), 8u);
     EXPECT_EQ(m.faces.size(), 12u);
     EXPECT_TRUE(geom::is_closed_oriented_manifold(m));
-    EXPECT_NEAR(signed_volume(m), 1.0, 1e-12);
+    EXPECT_NEAR(geom::signed_volume(m), 1.0, 1e-12);
 }
 
 } // namespace
 
 TEST_F(MeshIo, PlyAndObjRoundTrips) {
     // Off-centre, rotated, with coordinates that need all float digits.
-    TriangleMesh m = icosphere(3, 1.7);
+    TriangleMesh m = geom::icosphere(3, 1.7);
     const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Vector3d(1, 2, 3).normalized()).matrix();
     for (Vector3d& v : m.vertices)
         v = R * v + Vector3d(12.345678, -3.21, 0.001);
@@ -299,7 +258,7 @@ TEST_F(MeshIo, BadFilesGiveErrorsNamingThem) {
     EXPECT_TRUE(names(read_error(ply_no_xyz), ply_no_xyz, "no 'vertex' element with x, y and z"));
 
     // Truncated files, which VTK 9.1's PLY reader crashes on and its STL reader half-reads.
-    io::write_mesh(path("whole.ply"), icosphere(2, 1));
+    io::write_mesh(path("whole.ply"), geom::icosphere(2, 1));
     const auto size = fs::file_size(path("whole.ply"));
     for (const double keep : {0.1, 0.5, 0.99}) {
         fs::remove(path("cut.ply"));
@@ -320,7 +279,7 @@ TEST_F(MeshIo, BadFilesGiveErrorsNamingThem) {
 }
 
 TEST_F(MeshIo, WriteErrors) {
-    const TriangleMesh m = icosphere(1, 1);
+    const TriangleMesh m = geom::icosphere(1, 1);
     const fs::path nowhere = dir_ / "no_such_folder" / "m.ply";
     try {
         io::write_mesh(nowhere, m);
@@ -354,7 +313,7 @@ TEST_F(MeshIo, RealClosedMeshFromCgalData) {
     EXPECT_EQ(m.vertices.size(), 2775u); // the counts in the file's header
     EXPECT_EQ(m.faces.size(), 5558u);
     EXPECT_TRUE(geom::is_closed_oriented_manifold(m));
-    EXPECT_GT(signed_volume(m), 0.0);
+    EXPECT_GT(geom::signed_volume(m), 0.0);
     geom::normalize_to_unit_sphere(m);
     double far = 0;
     for (const Vector3d& v : m.vertices)

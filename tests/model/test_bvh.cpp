@@ -2,6 +2,7 @@
 // and ray hits against brute force on closed meshes and triangle soup, tree invariants, the
 // depth bound on adversarial input, and errors for bad meshes.
 #include "model/geometry/bvh.hpp"
+#include "model/geometry/mesh_primitives.hpp"
 #include "runtime/error.hpp"
 
 #include <gtest/gtest.h>
@@ -19,61 +20,6 @@ using namespace gcray::geom;
 using Eigen::Vector3d;
 
 namespace {
-
-// Icosahedron subdivided `levels` times, vertices on the sphere of `radius`, outward faces.
-TriangleMesh icosphere(int levels, double radius) {
-    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-    TriangleMesh m;
-    for (const Vector3d& v :
-         {Vector3d(-1, t, 0), Vector3d(1, t, 0), Vector3d(-1, -t, 0), Vector3d(1, -t, 0),
-          Vector3d(0, -1, t), Vector3d(0, 1, t), Vector3d(0, -1, -t), Vector3d(0, 1, -t),
-          Vector3d(t, 0, -1), Vector3d(t, 0, 1), Vector3d(-t, 0, -1), Vector3d(-t, 0, 1)})
-        m.vertices.push_back(v.normalized() * radius);
-    m.faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-               {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-               {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-    for (int l = 0; l < levels; ++l) {
-        std::map<std::pair<int, int>, int> mid;
-        const auto midpoint = [&](int a, int b) {
-            const auto key = std::minmax(a, b);
-            const auto it = mid.find(key);
-            if (it != mid.end())
-                return it->second;
-            m.vertices.push_back((m.vertices[a] + m.vertices[b]).normalized() * radius);
-            return mid[key] = static_cast<int>(m.vertices.size()) - 1;
-        };
-        std::vector<Eigen::Vector3i> faces;
-        for (const Eigen::Vector3i& f : m.faces) {
-            const int ab = midpoint(f[0], f[1]), bc = midpoint(f[1], f[2]),
-                      ca = midpoint(f[2], f[0]);
-            faces.push_back({f[0], ab, ca});
-            faces.push_back({f[1], bc, ab});
-            faces.push_back({f[2], ca, bc});
-            faces.push_back({ab, bc, ca});
-        }
-        m.faces = faces;
-    }
-    return m;
-}
-
-// Torus around z: tube radius r at distance R, outward faces.
-TriangleMesh torus(double R, double r, int nu, int nv) {
-    TriangleMesh m;
-    const double two_pi = 2.0 * M_PI;
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            const double u = two_pi * i / nu, v = two_pi * j / nv;
-            m.vertices.emplace_back((R + r * std::cos(v)) * std::cos(u),
-                                    (R + r * std::cos(v)) * std::sin(u), r * std::sin(v));
-        }
-    const auto id = [&](int i, int j) { return (i % nu) * nv + (j % nv); };
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            m.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-            m.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-        }
-    return m;
-}
 
 // Triangles with random corners in [-1, 1]^3, some of them slivers and zero-area.
 TriangleMesh soup(int n, unsigned seed) {
@@ -202,7 +148,7 @@ class BvhOnMeshes : public ::testing::TestWithParam<int> {
         case 0:
             return icosphere(3, 0.8);
         case 1:
-            return torus(0.7, 0.25, 40, 17);
+            return torus_mesh(0.7, 0.25, 40, 17);
         default:
             return soup(3000, 11);
         }

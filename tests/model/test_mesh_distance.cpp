@@ -4,6 +4,7 @@
 // the fast winding number against the exact one; manifold detection; threads; errors.
 #include "model/geometry/mesh_distance.hpp"
 #include "model/geometry/mesh_normalize.hpp"
+#include "model/geometry/mesh_primitives.hpp"
 #include "runtime/error.hpp"
 
 #include <gtest/gtest.h>
@@ -23,58 +24,6 @@ using Eigen::Vector3d;
 
 namespace {
 
-TriangleMesh icosphere(int levels, double radius) {
-    const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-    TriangleMesh m;
-    for (const Vector3d& v :
-         {Vector3d(-1, t, 0), Vector3d(1, t, 0), Vector3d(-1, -t, 0), Vector3d(1, -t, 0),
-          Vector3d(0, -1, t), Vector3d(0, 1, t), Vector3d(0, -1, -t), Vector3d(0, 1, -t),
-          Vector3d(t, 0, -1), Vector3d(t, 0, 1), Vector3d(-t, 0, -1), Vector3d(-t, 0, 1)})
-        m.vertices.push_back(v.normalized() * radius);
-    m.faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-               {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-               {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-    for (int l = 0; l < levels; ++l) {
-        std::map<std::pair<int, int>, int> mid;
-        const auto midpoint = [&](int a, int b) {
-            const auto key = std::minmax(a, b);
-            const auto it = mid.find(key);
-            if (it != mid.end())
-                return it->second;
-            m.vertices.push_back((m.vertices[a] + m.vertices[b]).normalized() * radius);
-            return mid[key] = static_cast<int>(m.vertices.size()) - 1;
-        };
-        std::vector<Eigen::Vector3i> faces;
-        for (const Eigen::Vector3i& f : m.faces) {
-            const int ab = midpoint(f[0], f[1]), bc = midpoint(f[1], f[2]),
-                      ca = midpoint(f[2], f[0]);
-            faces.push_back({f[0], ab, ca});
-            faces.push_back({f[1], bc, ab});
-            faces.push_back({f[2], ca, bc});
-            faces.push_back({ab, bc, ca});
-        }
-        m.faces = faces;
-    }
-    return m;
-}
-
-TriangleMesh torus(double R, double r, int nu, int nv) {
-    TriangleMesh m;
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            const double u = 2 * M_PI * i / nu, v = 2 * M_PI * j / nv;
-            m.vertices.emplace_back((R + r * std::cos(v)) * std::cos(u),
-                                    (R + r * std::cos(v)) * std::sin(u), r * std::sin(v));
-        }
-    const auto id = [&](int i, int j) { return (i % nu) * nv + (j % nv); };
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            m.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-            m.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-        }
-    return m;
-}
-
 // Axis-aligned box with half extents h, 12 outward triangles.
 TriangleMesh box(const Vector3d& h) {
     TriangleMesh m;
@@ -89,13 +38,6 @@ TriangleMesh box(const Vector3d& h) {
 double box_sdf(const Vector3d& p, const Vector3d& h) {
     const Vector3d q = p.cwiseAbs() - h;
     return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
-}
-
-double signed_volume(const TriangleMesh& m) {
-    double v = 0;
-    for (const Eigen::Vector3i& f : m.faces)
-        v += m.vertices[f[0]].dot(m.vertices[f[1]].cross(m.vertices[f[2]])) / 6.0;
-    return v;
 }
 
 Vector3d random_point(std::mt19937& rng, double extent) {
@@ -136,7 +78,7 @@ TriangleMesh random_closed_mesh(int which, unsigned seed) {
         return m;
     }
     const int nu = 48, nv = 20;
-    TriangleMesh m = torus(0.6, 0.25, nu, nv);
+    TriangleMesh m = torus_mesh(0.6, 0.25, nu, nv);
     // Scale each tube cross-section about its own centre so the mesh stays embedded.
     for (int i = 0; i < nu; ++i)
         for (int j = 0; j < nv; ++j) {
@@ -285,7 +227,7 @@ TEST(MeshDistance, ThreadedBatchEqualsSerial) {
 
 TEST(MeshManifold, DetectsOpenFlippedAndPinchedMeshes) {
     EXPECT_TRUE(is_closed_oriented_manifold(icosphere(2, 1)));
-    EXPECT_TRUE(is_closed_oriented_manifold(torus(1, 0.3, 12, 7)));
+    EXPECT_TRUE(is_closed_oriented_manifold(torus_mesh(1, 0.3, 12, 7)));
     TriangleMesh open = icosphere(2, 1);
     open.faces.pop_back();
     EXPECT_FALSE(is_closed_oriented_manifold(open));
