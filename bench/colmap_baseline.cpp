@@ -1,10 +1,12 @@
 // bench_colmap_baseline: the COLMAP baseline on every scene folder under a root (the on-disk
 // layout of DESIGN.md section 7: images/NNN.png, cameras.json), one line per scene: status,
-// views registered, relative-rotation accuracy @15 deg against cameras.json (a pair with an
-// unregistered view counts as a miss), and wall time. Host only; runs Debian's colmap.
+// views registered, rotation @15 deg, translation @0.1 and aligned-centre @0.1 accuracy against
+// cameras.json, scored by the rule gcray eval uses (unregistered views are misses), and wall time.
+// Host only; runs Debian's colmap.
+#include "bench/support/bench_util.hpp"
 #include "io/cameras_json.hpp"
 #include "io/colmap_runner.hpp"
-#include "model/metrics/pose_metrics.hpp"
+#include "model/eval/evaluation.hpp"
 #include "runtime/error.hpp"
 
 #include <algorithm>
@@ -12,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -103,20 +106,20 @@ std::map<int, geom::Camera> truth_by_view(const fs::path& scene) {
     return truth;
 }
 
-// Share of ordered pairs under 15 deg over all N views; pairs with an unregistered view miss.
-double rotation_accuracy_with_failures(const io::ColmapResult& r,
-                                       const std::map<int, geom::Camera>& truth) {
-    std::vector<geom::Camera> predicted, gt;
-    for (size_t i = 0; i < r.views.size(); ++i)
-        if (r.cameras[i] && truth.count(r.views[i])) {
-            predicted.push_back(*r.cameras[i]);
-            gt.push_back(truth.at(r.views[i]));
-        }
-    const double n = static_cast<double>(r.views.size());
-    if (predicted.size() < 2)
-        return 0.0;
-    const double m = static_cast<double>(predicted.size());
-    return metrics::rotation_accuracy(predicted, gt).accuracy * m * (m - 1.0) / (n * (n - 1.0));
+// The rule `gcray eval` uses (model/eval/evaluation.hpp): unregistered views and failed runs
+// are misses, never dropped.
+eval::PartialScores score(const io::ColmapResult& r, const std::map<int, geom::Camera>& truth) {
+    std::vector<std::optional<geom::Camera>> predicted;
+    std::vector<geom::Camera> gt;
+    for (std::size_t i = 0; i < r.views.size(); ++i) {
+        const auto it = truth.find(r.views[i]);
+        if (it == truth.end())
+            throw InvalidArgument("cameras.json has no camera for view " +
+                                  std::to_string(r.views[i]));
+        gt.push_back(it->second);
+        predicted.push_back(r.ok() ? r.cameras[i] : std::nullopt);
+    }
+    return eval::score_with_failures(predicted, gt, std::nullopt);
 }
 
 } // namespace
@@ -151,10 +154,10 @@ int main(int argc, char** argv) {
     options.num_threads = args.threads;
     options.keep_work_dir = args.keep;
 
-    std::printf("%-24s %3s %-12s %5s %8s %8s  %s\n", "scene", "N", "status", "reg", "rot@15",
-                "wall_s", "reason");
+    std::printf("%-24s %3s %-12s %5s %8s %8s %8s %8s  %s\n", "scene", "N", "status", "reg",
+                "rot@15", "trans@.1", "ctr@.1", "wall_s", "reason");
     int ok = 0, registered = 0, total_views = 0;
-    double rot_sum = 0.0, wall_sum = 0.0;
+    double rot_sum = 0.0, trans_sum = 0.0, centre_sum = 0.0, wall_sum = 0.0;
     int scored = 0;
     for (const fs::path& scene : scenes) {
         const std::string name = scene.filename().string();
@@ -164,31 +167,35 @@ int main(int argc, char** argv) {
                 views.resize(static_cast<size_t>(args.views));
             const std::map<int, geom::Camera> truth = truth_by_view(scene);
             const io::ColmapResult r = io::run_colmap((scene / "images").string(), views, options);
-            std::string rot = "-";
+            std::string rot = "-", trans = "-", centre = "-";
             if (!truth.empty()) {
-                const double acc = rotation_accuracy_with_failures(r, truth);
-                rot_sum += acc;
+                const eval::PartialScores sc = score(r, truth);
+                rot_sum += sc.rotation_accuracy();
+                trans_sum += sc.translation_accuracy();
+                centre_sum += sc.centre_accuracy();
                 ++scored;
-                char buf[32];
-                std::snprintf(buf, sizeof buf, "%.3f", acc);
-                rot = buf;
+                rot = bench::fmt(sc.rotation_accuracy(), 3);
+                trans = bench::fmt(sc.translation_accuracy(), 3);
+                centre = bench::fmt(sc.centre_accuracy(), 3);
             }
             ok += r.ok() ? 1 : 0;
             registered += r.registered();
             total_views += static_cast<int>(views.size());
             wall_sum += r.wall_s;
             const std::string kept = r.work_dir.empty() ? "" : " [" + r.work_dir + "]";
-            std::printf("%-24s %3zu %-12s %2d/%-2zu %8s %8.2f  %s%s\n", name.c_str(), views.size(),
-                        io::colmap_status_name(r.status), r.registered(), views.size(), rot.c_str(),
-                        r.wall_s, r.reason.c_str(), kept.c_str());
+            std::printf("%-24s %3zu %-12s %2d/%-2zu %8s %8s %8s %8.2f  %s%s\n", name.c_str(),
+                        views.size(), io::colmap_status_name(r.status), r.registered(),
+                        views.size(), rot.c_str(), trans.c_str(), centre.c_str(), r.wall_s,
+                        r.reason.c_str(), kept.c_str());
         } catch (const std::exception& e) {
             std::printf("%-24s error: %s\n", name.c_str(), e.what());
         }
         std::fflush(stdout);
     }
+    const auto mean = [&](double sum) { return scored ? bench::fmt(sum / scored, 3) : "-"; };
     std::printf("\n%zu scenes: %d with a model, %d/%d views registered, mean rot@15 %s, "
-                "%.1f s in all\n",
-                scenes.size(), ok, registered, total_views,
-                scored ? std::to_string(rot_sum / scored).c_str() : "-", wall_sum);
+                "trans@0.1 %s, centre@0.1 %s, %.1f s in all\n",
+                scenes.size(), ok, registered, total_views, mean(rot_sum).c_str(),
+                mean(trans_sum).c_str(), mean(centre_sum).c_str(), wall_sum);
     return 0;
 }
