@@ -1,9 +1,11 @@
-// bench_mesh_distance: point-mesh signed distance queries/s on a ~100k-triangle closed mesh (a
-// bumpy torus), for uniform points in the bounding box and for points near the surface, with
-// pseudonormal signs and winding-number signs, on 1 and all threads; beside the brute-force
-// peer (every triangle per query) on a subset. Host only: no OpenCL device is used.
+// bench_mesh_distance: point-mesh signed distance queries/s on two ~100k-triangle closed meshes (a
+// bumpy torus, whose hole is a hard case, and a bumpy icosphere), for uniform points in the
+// bounding box and for points near the surface, with pseudonormal signs and winding-number signs,
+// on 1 and all threads; beside the brute-force peer (every triangle per query) on a subset. Host
+// only: no OpenCL device is used.
 #include "model/geometry/mesh_distance.hpp"
 #include "bench/support/bench_util.hpp"
+#include "model/geometry/mesh_primitives.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -48,12 +50,39 @@ TriangleMesh bumpy_torus(int nu, int nv) {
     return m;
 }
 
-std::vector<Vector3d> uniform_points(std::size_t n, unsigned seed) {
+// A non-pathological peer: an icosphere(6) (81920 triangles) with a few random low-frequency
+// radial bumps, so no point is nearly equidistant to a whole ring of triangles.
+TriangleMesh bumpy_sphere() {
+    TriangleMesh m = geom::icosphere(6, 0.8);
+    std::mt19937 rng(7);
+    std::normal_distribution<double> g(0.0, 1.0);
+    std::vector<Vector3d> centres(5);
+    for (Vector3d& c : centres)
+        c = Vector3d(g(rng), g(rng), g(rng)).normalized();
+    for (Vector3d& v : m.vertices) {
+        double s = 1.0;
+        for (const Vector3d& c : centres)
+            s += 0.08 * std::exp(-4.0 * (v.normalized() - c).squaredNorm());
+        v *= s;
+    }
+    return m;
+}
+
+// Uniform in the mesh's bounding box grown by 10%.
+std::vector<Vector3d> uniform_points(const TriangleMesh& m, std::size_t n, unsigned seed) {
+    Vector3d lo = m.vertices[0], hi = m.vertices[0];
+    for (const Vector3d& v : m.vertices) {
+        lo = lo.cwiseMin(v);
+        hi = hi.cwiseMax(v);
+    }
+    const Vector3d pad = 0.1 * (hi - lo);
+    lo -= pad;
+    hi += pad;
     std::mt19937 rng(seed);
-    std::uniform_real_distribution<double> xy(-1.0, 1.0), z(-0.4, 0.4);
+    std::uniform_real_distribution<double> t(0.0, 1.0);
     std::vector<Vector3d> p(n);
     for (Vector3d& x : p)
-        x = {xy(rng), xy(rng), z(rng)};
+        x = lo + Vector3d(t(rng), t(rng), t(rng)).cwiseProduct(hi - lo);
     return p;
 }
 
@@ -68,7 +97,7 @@ std::vector<Vector3d> near_points(const TriangleMesh& m, std::size_t n, unsigned
 }
 
 struct Row {
-    std::string what, points;
+    std::string mesh, what, points;
     int threads;
     double qps, others;
 };
@@ -84,72 +113,80 @@ int main(int argc, char** argv) {
     const int reps = opt.quick ? 2 : opt.reps;
     const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
-    const TriangleMesh mesh = bumpy_torus(250, 200);
-    const auto t0 = std::chrono::steady_clock::now();
-    const MeshDistance pseudo(mesh, SignMethod::pseudonormal);
-    const double build_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    const MeshDistance winding(mesh, SignMethod::winding_number);
     std::printf("bench_mesh_distance: host only, %d hardware threads\n", hw);
-    std::printf("mesh: bumpy torus, %zu triangles, %zu vertices; BVH %zu nodes, depth %d, "
-                "build + pseudonormals %.0f ms\n",
-                mesh.faces.size(), mesh.vertices.size(), pseudo.bvh().nodes().size(),
-                pseudo.bvh().depth(), build_ms);
-
-    const std::vector<Vector3d> uniform = uniform_points(queries, 1);
-    const std::vector<Vector3d> near = near_points(mesh, queries, 2);
-    std::vector<double> out(queries);
     std::vector<Row> rows;
-    const auto measure = [&](const std::string& what, const std::string& points,
-                             const std::vector<Vector3d>& p, int threads,
-                             const std::function<void()>& fn) {
-        const CpuSnapshot a = cpu_snapshot();
-        const Timing t = time_host(fn, opt.warmup, reps);
-        const double others = others_percent(a, cpu_snapshot());
-        rows.push_back(
-            {what, points, threads, static_cast<double>(p.size()) / (t.median_ms * 1e-3), others});
-    };
-    for (const auto& [name, pts] : {std::make_pair(std::string("uniform"), &uniform),
-                                    std::make_pair(std::string("near"), &near)}) {
-        const std::vector<Vector3d>& p = *pts;
-        for (const int th : {1, hw}) {
-            measure("bvh signed (pseudonormal)", name, p, th,
-                    [&] { pseudo.signed_distances(p.data(), p.size(), out.data(), th); });
-            if (th == hw && hw == 1)
-                break;
+    for (const auto& [mesh_name, mesh] :
+         {std::make_pair(std::string("bumpy torus"), bumpy_torus(250, 200)),
+          std::make_pair(std::string("bumpy icosphere"), bumpy_sphere())}) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const MeshDistance pseudo(mesh, SignMethod::pseudonormal);
+        const double build_ms =
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count();
+        const MeshDistance winding(mesh, SignMethod::winding_number);
+        std::printf("mesh: %s, %zu triangles, %zu vertices; BVH %zu nodes, depth %d, "
+                    "build + pseudonormals %.0f ms\n",
+                    mesh_name.c_str(), mesh.faces.size(), mesh.vertices.size(),
+                    pseudo.bvh().nodes().size(), pseudo.bvh().depth(), build_ms);
+
+        const std::vector<Vector3d> uniform = uniform_points(mesh, queries, 1);
+        const std::vector<Vector3d> near = near_points(mesh, queries, 2);
+        std::vector<double> out(queries);
+        const auto measure = [&](const std::string& what, const std::string& points,
+                                 const std::vector<Vector3d>& p, int threads,
+                                 const std::function<void()>& fn) {
+            const CpuSnapshot a = cpu_snapshot();
+            const Timing t = time_host(fn, opt.warmup, reps);
+            const double others = others_percent(a, cpu_snapshot());
+            rows.push_back({mesh_name, what, points, threads,
+                            static_cast<double>(p.size()) / (t.median_ms * 1e-3), others});
+        };
+        for (const auto& [name, pts] : {std::make_pair(std::string("uniform"), &uniform),
+                                        std::make_pair(std::string("near"), &near)}) {
+            const std::vector<Vector3d>& p = *pts;
+            for (const int th : {1, hw}) {
+                measure("bvh signed (pseudonormal)", name, p, th,
+                        [&] { pseudo.signed_distances(p.data(), p.size(), out.data(), th); });
+                if (th == hw && hw == 1)
+                    break;
+            }
+            // One call per point in the given (random) order: no Morton sort, no threads.
+            measure("bvh unsigned, single calls", name, p, 1, [&] {
+                for (std::size_t i = 0; i < p.size(); ++i)
+                    out[i] = pseudo.unsigned_distance(p[i]);
+            });
+            const std::size_t wn = std::min<std::size_t>(p.size(), 20000);
+            const std::vector<Vector3d> pw(p.begin(), p.begin() + static_cast<long>(wn));
+            measure("bvh signed (winding number)", name, pw, hw,
+                    [&] { winding.signed_distances(pw.data(), pw.size(), out.data(), hw); });
+            // The brute-force peer: every triangle for every query, on a small subset.
+            const std::size_t bn = opt.quick ? 20 : 200;
+            const std::vector<Vector3d> pb(p.begin(), p.begin() + static_cast<long>(bn));
+            measure("brute force unsigned", name, pb, 1, [&] {
+                for (std::size_t i = 0; i < pb.size(); ++i)
+                    out[i] = std::sqrt(geom::closest_point_brute_force(mesh, pb[i]).distance_sq);
+            });
         }
-        // One call per point in the given (random) order: no Morton sort, no threads.
-        measure("bvh unsigned, single calls", name, p, 1, [&] {
-            for (std::size_t i = 0; i < p.size(); ++i)
-                out[i] = pseudo.unsigned_distance(p[i]);
-        });
-        const std::size_t wn = std::min<std::size_t>(p.size(), 20000);
-        const std::vector<Vector3d> pw(p.begin(), p.begin() + static_cast<long>(wn));
-        measure("bvh signed (winding number)", name, pw, hw,
-                [&] { winding.signed_distances(pw.data(), pw.size(), out.data(), hw); });
-        // The brute-force peer: every triangle for every query, on a small subset.
-        const std::size_t bn = opt.quick ? 20 : 200;
-        const std::vector<Vector3d> pb(p.begin(), p.begin() + static_cast<long>(bn));
-        measure("brute force unsigned", name, pb, 1, [&] {
-            for (std::size_t i = 0; i < pb.size(); ++i)
-                out[i] = std::sqrt(geom::closest_point_brute_force(mesh, pb[i]).distance_sq);
-        });
+        // Accuracy of the winding-number sign path against the exact pseudonormal one.
+        std::size_t disagree = 0;
+        const std::size_t check = std::min<std::size_t>(queries, 20000);
+        for (std::size_t i = 0; i < check; ++i)
+            disagree +=
+                (pseudo.signed_distance(near[i]) < 0) != (winding.signed_distance(near[i]) < 0);
+        std::printf(
+            "%s: sign disagreements pseudonormal vs winding number on %zu near points: %zu\n",
+            mesh_name.c_str(), check, disagree);
     }
 
-    Csv csv(opt.csv, "what,points,threads,queries_per_s,others_cpu_percent");
-    std::printf("%-30s %-8s %7s %14s %8s\n", "method", "points", "threads", "queries/s", "others%");
+    Csv csv(opt.csv, "mesh,what,points,threads,queries_per_s,others_cpu_percent");
+    std::printf("%-16s %-30s %-8s %7s %14s %8s\n", "mesh", "method", "points", "threads",
+                "queries/s", "others%");
     for (const Row& r : rows) {
-        std::printf("%-30s %-8s %7d %14.0f %8.0f\n", r.what.c_str(), r.points.c_str(), r.threads,
-                    r.qps, r.others);
-        csv.row({r.what, r.points, std::to_string(r.threads), fmt(r.qps, 0), fmt(r.others, 0)});
+        std::printf("%-16s %-30s %-8s %7d %14.0f %8.0f\n", r.mesh.c_str(), r.what.c_str(),
+                    r.points.c_str(), r.threads, r.qps, r.others);
+        csv.row(
+            {r.mesh, r.what, r.points, std::to_string(r.threads), fmt(r.qps, 0), fmt(r.others, 0)});
     }
 
-    // Accuracy of the winding-number sign path against the exact pseudonormal one.
-    std::size_t disagree = 0;
-    const std::size_t check = std::min<std::size_t>(queries, 20000);
-    for (std::size_t i = 0; i < check; ++i)
-        disagree += (pseudo.signed_distance(near[i]) < 0) != (winding.signed_distance(near[i]) < 0);
-    std::printf("sign disagreements pseudonormal vs winding number on %zu near points: %zu\n",
-                check, disagree);
     return 0;
 }

@@ -272,6 +272,23 @@ Bvh::Bvh(const TriangleMesh& mesh, int max_leaf_size) {
             corners_[3 * i + k] = mesh.vertices[mesh.faces[items[i].face][k]];
     }
     build_wide_nodes();
+    slot_of_face_.resize(static_cast<std::size_t>(n));
+    planes_.resize(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+        slot_of_face_[static_cast<std::size_t>(order_[i])] = i;
+        const Vector3d& a = corners_[3 * i];
+        const Vector3d ab = corners_[3 * i + 1] - a, ac = corners_[3 * i + 2] - a;
+        const Vector3d cross = ab.cross(ac);
+        // sin^2 of the corner angle above 1e-6: the normal's direction error (~1e-16 / sin) then
+        // moves the bound by under 1e-13 of the triangle's size.
+        Eigen::Vector4d plane = Eigen::Vector4d::Zero();
+        if (cross.squaredNorm() > 1e-6 * ab.squaredNorm() * ac.squaredNorm() &&
+            cross.squaredNorm() > 1e-300) {
+            const Vector3d unit = cross.normalized();
+            plane << unit, unit.dot(a);
+        }
+        planes_[static_cast<std::size_t>(i)] = plane;
+    }
 }
 
 namespace {
@@ -332,6 +349,10 @@ void Bvh::build_wide_nodes() {
 }
 
 ClosestPoint Bvh::closest_point(const Vector3d& p) const {
+    return closest_point(p, -1);
+}
+
+ClosestPoint Bvh::closest_point(const Vector3d& p, int hint_face) const {
     if (!p.allFinite()) { // no box comparison would hold; nothing is closest
         ClosestPoint none;
         none.point = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
@@ -348,6 +369,10 @@ ClosestPoint Bvh::closest_point(const Vector3d& p) const {
     int best_slot = -1;
     const auto test_leaf = [&](int first, int count) {
         for (int s = first; s < first + count; ++s) {
+            const Eigen::Vector4d& plane = planes_[static_cast<std::size_t>(s)];
+            const double h = plane.x() * p.x() + plane.y() * p.y() + plane.z() * p.z() - plane.w();
+            if (h * h > best.distance_sq)
+                continue;
             const TrianglePoint tp = closest_point_on_triangle(
                 p, corners_[3 * s], corners_[3 * s + 1], corners_[3 * s + 2]);
             const double d_sq = (p - tp.point).squaredNorm();
@@ -359,6 +384,8 @@ ClosestPoint Bvh::closest_point(const Vector3d& p) const {
             }
         }
     };
+    if (hint_face >= 0 && hint_face < face_count())
+        test_leaf(slot_of_face_[static_cast<std::size_t>(hint_face)], 1);
     int node = 0;
     while (true) {
         const WideNode& w = wide_[static_cast<std::size_t>(node)];

@@ -69,6 +69,11 @@ class Bvh {
     // The exact closest point of the mesh to p (ties go to the triangle met first). For a
     // non-finite p: NaN distance and point, face -1.
     ClosestPoint closest_point(const Eigen::Vector3d& p) const;
+    // The same, with the bound seeded by the distance to face `hint_face` (ignored when out of
+    // range): the answer's distance is the same, and so is the face up to ties, which go to the
+    // hint. A nearby query's answer is a tight hint, so far fewer nodes pass the bound (batches
+    // in Morton order pass the previous query's face).
+    ClosestPoint closest_point(const Eigen::Vector3d& p, int hint_face) const;
 
     // The nearest hit with t in (t_min, t_max) along origin + t * direction (direction need not
     // be unit; t is in its units). Both sides of a triangle are hit. A zero or non-finite ray
@@ -105,6 +110,11 @@ class Bvh {
     std::vector<BvhNode> nodes_;
     std::vector<int> order_;
     std::vector<Eigen::Vector3d> corners_; // 3 per leaf slot
+    // Per leaf slot: unit normal and offset of the triangle's plane, (n . p - w)^2 being a lower
+    // bound on the squared distance that rejects a triangle for one dot product; all zero (never
+    // rejects) for slivers, whose normal is too imprecise to bound anything.
+    std::vector<Eigen::Vector4d> planes_;
+    std::vector<int> slot_of_face_;
     int depth_ = 0;
 };
 

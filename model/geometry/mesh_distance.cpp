@@ -17,6 +17,12 @@
 
 namespace gcray::geom {
 
+namespace {
+// Leaves of 8: the plane test rejects most of a leaf's triangles for one dot product each, so
+// fewer, larger leaves (fewer box tests) measured ~5-10% faster than 4 for uniform queries.
+constexpr int leaf_size = 8;
+} // namespace
+
 using Eigen::Vector3d;
 
 namespace {
@@ -116,7 +122,8 @@ bool is_closed_oriented_manifold(const TriangleMesh& mesh) {
     return true;
 }
 
-MeshDistance::MeshDistance(const TriangleMesh& mesh, SignMethod sign) : bvh_(mesh), sign_(sign) {
+MeshDistance::MeshDistance(const TriangleMesh& mesh, SignMethod sign)
+    : bvh_(mesh, leaf_size), sign_(sign) {
     if (sign_ != SignMethod::winding_number) {
         const bool closed = is_closed_oriented_manifold(mesh);
         if (sign_ == SignMethod::pseudonormal && !closed)
@@ -248,7 +255,10 @@ double MeshDistance::pseudonormal_sign(const Vector3d& p, const ClosestPoint& c)
 }
 
 double MeshDistance::signed_distance(const Vector3d& p) const {
-    const ClosestPoint c = bvh_.closest_point(p);
+    return signed_from(p, bvh_.closest_point(p));
+}
+
+double MeshDistance::signed_from(const Vector3d& p, const ClosestPoint& c) const {
     const double d = std::sqrt(c.distance_sq);
     if (d == 0.0 || c.face < 0) // on the surface, or p not finite (d is NaN)
         return d;
@@ -345,9 +355,10 @@ void MeshDistance::batch(const Vector3d* points, std::size_t count, double* out,
     const std::vector<std::uint32_t> order =
         count >= 4096 ? morton_order(points, count, bvh_.nodes()[0]) : std::vector<std::uint32_t>{};
     const auto run = [&](std::size_t begin, std::size_t end) {
+        int hint = -1; // the previous query's closest face: an upper bound close to the answer
         for (std::size_t i = begin; i < end; ++i) {
             const std::size_t j = order.empty() ? i : order[i];
-            out[j] = query(points[j]);
+            out[j] = query(points[j], hint);
         }
     };
     if (n_threads == 1) {
@@ -368,13 +379,21 @@ void MeshDistance::batch(const Vector3d* points, std::size_t count, double* out,
 void MeshDistance::signed_distances(const Vector3d* points, std::size_t count, double* out,
                                     int threads) const {
     batch(points, count, out, threads, "MeshDistance::signed_distances",
-          [this](const Vector3d& p) { return signed_distance(p); });
+          [this](const Vector3d& p, int& hint) {
+              const ClosestPoint c = bvh_.closest_point(p, hint);
+              hint = c.face;
+              return signed_from(p, c);
+          });
 }
 
 void MeshDistance::unsigned_distances(const Vector3d* points, std::size_t count, double* out,
                                       int threads) const {
     batch(points, count, out, threads, "MeshDistance::unsigned_distances",
-          [this](const Vector3d& p) { return unsigned_distance(p); });
+          [this](const Vector3d& p, int& hint) {
+              const ClosestPoint c = bvh_.closest_point(p, hint);
+              hint = c.face;
+              return std::sqrt(c.distance_sq);
+          });
 }
 
 std::vector<double> MeshDistance::signed_distances(const std::vector<Vector3d>& points,

@@ -48,7 +48,9 @@ class MeshDistance {
 
     // Signed distances of points[0..count) into out[0..count), split over `threads` threads
     // (0: std::thread::hardware_concurrency()). Large batches are evaluated in Morton order
-    // for cache locality; results are the same as one signed_distance call per point.
+    // for cache locality, each query's bound seeded by the previous one's closest face; results
+    // are the same as one signed_distance call per point (a tie between equidistant faces may
+    // pick another face, whose pseudonormal gives the same sign).
     void signed_distances(const Eigen::Vector3d* points, std::size_t count, double* out,
                           int threads = 0) const;
     std::vector<double> signed_distances(const std::vector<Eigen::Vector3d>& points,
@@ -68,6 +70,8 @@ class MeshDistance {
     void batch(const Eigen::Vector3d* points, std::size_t count, double* out, int threads,
                const char* what, const Query& query) const;
     double pseudonormal_sign(const Eigen::Vector3d& p, const ClosestPoint& c) const;
+    // The signed distance of p given its closest point c.
+    double signed_from(const Eigen::Vector3d& p, const ClosestPoint& c) const;
 
     // Per BVH node: the dipole expansion of its triangles (Barill et al. 2018, order 2).
     struct Cluster {

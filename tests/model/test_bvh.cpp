@@ -321,3 +321,23 @@ TEST(Bvh, RejectsBadMeshes) {
     }
     EXPECT_THROW(Bvh(icosphere(0, 1), 0), InvalidArgument);
 }
+
+// A hint face (any face, near or far, or out of range) seeds the bound but never changes the
+// distance: compared with the unhinted query to 1e-12.
+TEST(Bvh, HintedClosestPointMatchesUnhinted) {
+    const TriangleMesh m = torus_mesh(0.6, 0.25, 40, 30);
+    const Bvh bvh(m);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> u(-1.2, 1.2);
+    std::uniform_int_distribution<int> face(0, static_cast<int>(m.faces.size()) - 1);
+    for (int i = 0; i < 500; ++i) {
+        const Vector3d p(u(rng), u(rng), 0.5 * u(rng));
+        const ClosestPoint ref = bvh.closest_point(p);
+        for (const int hint : {face(rng), ref.face, -5, static_cast<int>(m.faces.size())}) {
+            const ClosestPoint got = bvh.closest_point(p, hint);
+            EXPECT_NEAR(got.distance_sq, ref.distance_sq, 1e-12);
+            ASSERT_GE(got.face, 0);
+            EXPECT_NEAR((got.point - p).squaredNorm(), ref.distance_sq, 1e-12);
+        }
+    }
+}
