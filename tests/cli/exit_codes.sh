@@ -4,22 +4,7 @@
 set -u
 gcray="$1"
 fail=0
-expect() { # expect <code> <pattern> <args...>
-    local code="$1" pattern="$2"
-    shift 2
-    local out rc
-    out=$("$gcray" "$@" 2>&1)
-    rc=$?
-    if [[ $rc -ne $code ]]; then
-        echo "FAIL: gcray $* exited $rc, expected $code; output: $out"
-        fail=1
-    elif ! grep -q -- "$pattern" <<<"$out"; then
-        echo "FAIL: gcray $* output lacks '$pattern': $out"
-        fail=1
-    else
-        echo "ok: gcray $* -> $rc"
-    fi
-}
+source "$(dirname "${BASH_SOURCE[0]}")/expect.sh"
 expect 1 "usage: gcray" 
 expect 0 "commands:" --help
 expect 1 "unknown command 'frobnicate'" frobnicate

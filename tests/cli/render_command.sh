@@ -8,22 +8,7 @@ gcray="$1"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail=0
-expect() { # expect <code> <pattern> <args...>
-    local code="$1" pattern="$2"
-    shift 2
-    local out rc
-    out=$("$gcray" "$@" 2>&1)
-    rc=$?
-    if [[ $rc -ne $code ]]; then
-        echo "FAIL: gcray $* exited $rc, expected $code; output: $out"
-        fail=1
-    elif ! grep -q -- "$pattern" <<<"$out"; then
-        echo "FAIL: gcray $* output lacks '$pattern': $out"
-        fail=1
-    else
-        echo "ok: gcray $* -> $rc"
-    fi
-}
+source "$(dirname "${BASH_SOURCE[0]}")/expect.sh"
 check_file() {
     if [[ ! -s "$1" ]]; then
         echo "FAIL: missing or empty $1"
