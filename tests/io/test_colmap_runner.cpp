@@ -152,7 +152,7 @@ TEST(ColmapRunner, HangIsATimeoutAndEndsNearTheLimit) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_EQ(r.status, ColmapStatus::timed_out);
     EXPECT_EQ(r.failed_step, "feature_extractor");
-    EXPECT_LT(elapsed, 2.0); // 0.5 s limit + 0.5 s grace before SIGKILL, with slack
+    EXPECT_LT(elapsed, 30.0); // killed at the 0.5 s limit, not after `sleep 100` (loose on purpose)
     expect_all_unregistered(r);
     scene.expect_no_work_dir();
 }

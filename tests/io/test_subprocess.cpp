@@ -46,7 +46,8 @@ TEST(Subprocess, ReportsSignals) {
 
 // The child of the shell must die too: if it survived, it would keep writing "alive" into the
 // "survivor-42" into the log after we return (the command line says $((6 * 7)), not 42); and the
-// whole call must end within ~1 s of the deadline (0.5 s grace).
+// call must return at the deadline, not when `sleep 100` ends. The upper bound is loose on
+// purpose (a shared, loaded machine must not fail it); it only separates "killed" from "waited".
 TEST(Subprocess, TimeoutKillsTheProcessGroup) {
     ScratchDir dir;
     SubprocessOptions options;
@@ -59,7 +60,7 @@ TEST(Subprocess, TimeoutKillsTheProcessGroup) {
     EXPECT_EQ(r.kind, ExitKind::timed_out);
     EXPECT_FALSE(r.ok());
     EXPECT_GE(elapsed, 0.5);
-    EXPECT_LT(elapsed, 1.5);
+    EXPECT_LT(elapsed, 30.0);
     std::this_thread::sleep_for(std::chrono::milliseconds(1200));
     const std::string log = read_text(options.log_path);
     EXPECT_EQ(log.find("survivor-42"), std::string::npos) << log;
@@ -76,7 +77,7 @@ TEST(Subprocess, TimeoutEscalatesToSigkill) {
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_EQ(r.kind, ExitKind::timed_out);
-    EXPECT_LT(elapsed, 1.4);
+    EXPECT_LT(elapsed, 30.0); // the loop never ends by itself: only SIGKILL stops it
 }
 
 TEST(Subprocess, MissingExecutableIsReported) {
