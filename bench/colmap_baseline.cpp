@@ -26,11 +26,14 @@ namespace {
 const char* const kUsage =
     "bench_colmap_baseline: COLMAP (CPU SIFT, exhaustive matching, mapper) on scene folders\n"
     "usage: bench_colmap_baseline ROOT [--views N] [--timeout S] [--threads T] [--keep]\n"
+    "                             [--mapper-arg ARG ...]\n"
     "  ROOT         a folder of scenes, each with images/NNN.png and optionally cameras.json\n"
     "  --views N    use the first N images of each scene (default: all)\n"
     "  --timeout S  wall-clock limit per colmap step in seconds (default 300)\n"
     "  --threads T  SIFT / matching / mapper threads (default 2)\n"
-    "  --keep       keep each work dir (database, models, log) and print where it is\n";
+    "  --keep       keep each work dir (database, models, log) and print where it is\n"
+    "  --mapper-arg ARG  pass ARG to colmap mapper (repeat; e.g. --mapper-arg\n"
+    "               --Mapper.init_min_num_inliers --mapper-arg 15)\n";
 
 struct Args {
     std::string root;
@@ -38,6 +41,7 @@ struct Args {
     double timeout_s = 300.0;
     int threads = 2;
     bool keep = false;
+    std::vector<std::string> mapper_args;
 };
 
 Args parse(int argc, char** argv) {
@@ -70,6 +74,8 @@ Args parse(int argc, char** argv) {
             a.threads = static_cast<int>(number());
         else if (arg == "--keep")
             a.keep = true;
+        else if (arg == "--mapper-arg")
+            a.mapper_args.push_back(value());
         else if (arg == "-h" || arg == "--help")
             throw InvalidArgument("");
         else if (a.root.empty() && arg.rfind("--", 0) != 0)
@@ -153,6 +159,7 @@ int main(int argc, char** argv) {
     options.step_timeout_s = args.timeout_s;
     options.num_threads = args.threads;
     options.keep_work_dir = args.keep;
+    options.mapper_args = args.mapper_args;
 
     std::printf("%-24s %3s %-12s %5s %8s %8s %8s %8s  %s\n", "scene", "N", "status", "reg",
                 "rot@15", "trans@.1", "ctr@.1", "wall_s", "reason");
