@@ -1,8 +1,11 @@
 # bench/: benchmark programs that time our kernels beside peers (OpenBLAS on the host, CLBlast on
-# the same OpenCL device) in one run. Each bench/<name>.cpp becomes the program bench_<name>.
+# the same OpenCL device, CGAL for mesh distance) in one run. Each bench/<name>.cpp becomes the program bench_<name>.
 find_package(CLBlast REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
+# CGAL's AABB tree is the peer of our point-mesh distance (optional: header-only, Debian
+# libcgal-dev).
+find_package(CGAL QUIET)
 
 add_library(gcray_bench_support STATIC support/bench_util.cpp)
 target_link_libraries(gcray_bench_support PUBLIC gcray_runtime PRIVATE gcray_warnings)
@@ -20,3 +23,7 @@ foreach(src IN LISTS GCRAY_BENCH_SOURCES)
     endif()
   endforeach()
 endforeach()
+if(CGAL_FOUND AND TARGET bench_mesh_distance)
+  target_link_libraries(bench_mesh_distance PRIVATE CGAL::CGAL)
+  target_compile_definitions(bench_mesh_distance PRIVATE GCRAY_HAVE_CGAL)
+endif()

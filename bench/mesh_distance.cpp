@@ -1,11 +1,19 @@
 // bench_mesh_distance: point-mesh signed distance queries/s on two ~100k-triangle closed meshes (a
 // bumpy torus, whose hole is a hard case, and a bumpy icosphere), for uniform points in the
 // bounding box and for points near the surface, with pseudonormal signs and winding-number signs,
-// on 1 and all threads; beside the brute-force peer (every triangle per query) on a subset. Host
-// only: no OpenCL device is used.
+// on 1 and all threads; beside the peers: CGAL's AABB tree (squared distances, one thread, when
+// built with CGAL) on the same points, and brute force (every triangle per query) on a subset.
+// Before timing, our distances are checked against CGAL's. Host only: no OpenCL device is used.
 #include "model/geometry/mesh_distance.hpp"
 #include "bench/support/bench_util.hpp"
 #include "model/geometry/mesh_primitives.hpp"
+
+#if defined(GCRAY_HAVE_CGAL)
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Simple_cartesian.h>
+#endif
 
 #include <algorithm>
 #include <chrono>
@@ -96,6 +104,31 @@ std::vector<Vector3d> near_points(const TriangleMesh& m, std::size_t n, unsigned
     return p;
 }
 
+#if defined(GCRAY_HAVE_CGAL)
+// CGAL's AABB tree over the mesh's triangles, with its distance-query acceleration.
+class CgalDistance {
+  public:
+    explicit CgalDistance(const TriangleMesh& m) {
+        for (const Eigen::Vector3i& f : m.faces)
+            triangles_.emplace_back(point(m.vertices[f[0]]), point(m.vertices[f[1]]),
+                                    point(m.vertices[f[2]]));
+        tree_.insert(triangles_.begin(), triangles_.end());
+        tree_.build();
+        tree_.accelerate_distance_queries();
+    }
+    double squared_distance(const Vector3d& p) const { return tree_.squared_distance(point(p)); }
+
+  private:
+    using Kernel = CGAL::Simple_cartesian<double>;
+    using Triangle = Kernel::Triangle_3;
+    using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
+    using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+    static Kernel::Point_3 point(const Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+    std::vector<Triangle> triangles_;
+    Tree tree_;
+};
+#endif
+
 struct Row {
     std::string mesh, what, points;
     int threads;
@@ -132,6 +165,27 @@ int main(int argc, char** argv) {
         const std::vector<Vector3d> uniform = uniform_points(mesh, queries, 1);
         const std::vector<Vector3d> near = near_points(mesh, queries, 2);
         std::vector<double> out(queries);
+#if defined(GCRAY_HAVE_CGAL)
+        const auto c0 = std::chrono::steady_clock::now();
+        const CgalDistance cgal(mesh);
+        std::printf("CGAL AABB tree build + distance acceleration %.0f ms\n",
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - c0)
+                        .count());
+        // The peer agrees with us before anything is timed.
+        double worst = 0.0;
+        for (const std::vector<Vector3d>* pts : {&uniform, &near}) {
+            pseudo.unsigned_distances(pts->data(), pts->size(), out.data(), hw);
+            for (std::size_t i = 0; i < pts->size(); i += 97)
+                worst =
+                    std::max(worst, std::abs(out[i] - std::sqrt(cgal.squared_distance((*pts)[i]))));
+        }
+        std::printf("%s: largest |ours - CGAL| over %zu checked points: %.2e\n", mesh_name.c_str(),
+                    2 * ((queries + 96) / 97), worst);
+        if (!(worst < 1e-9)) {
+            std::fprintf(stderr, "bench_mesh_distance: our distances disagree with CGAL's\n");
+            return 1;
+        }
+#endif
         const auto measure = [&](const std::string& what, const std::string& points,
                                  const std::vector<Vector3d>& p, int threads,
                                  const std::function<void()>& fn) {
@@ -159,6 +213,12 @@ int main(int argc, char** argv) {
             const std::vector<Vector3d> pw(p.begin(), p.begin() + static_cast<long>(wn));
             measure("bvh signed (winding number)", name, pw, hw,
                     [&] { winding.signed_distances(pw.data(), pw.size(), out.data(), hw); });
+#if defined(GCRAY_HAVE_CGAL)
+            measure("cgal aabb squared distance", name, p, 1, [&] {
+                for (std::size_t i = 0; i < p.size(); ++i)
+                    out[i] = cgal.squared_distance(p[i]);
+            });
+#endif
             // The brute-force peer: every triangle for every query, on a small subset.
             const std::size_t bn = opt.quick ? 20 : 200;
             const std::vector<Vector3d> pb(p.begin(), p.begin() + static_cast<long>(bn));

@@ -6,7 +6,8 @@ set -euo pipefail
 
 core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers clinfo libgtest-dev)
 icd=(pocl-opencl-icd)
-full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap)
+full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap
+      libcgal-dev)
 
 want=("${core[@]}")
 # On a machine that already has a vendor ICD (e.g. a GPU node) PoCL is still useful as the

@@ -37,6 +37,14 @@ if(TARGET gcray_model)
     gcray_add_test(model_${stem} ${src})
     target_link_libraries(model_${stem} PRIVATE gcray_model)
   endforeach()
+  # The BVH bound tests again on the plain-array lanes that targets without SSE2 compile.
+  add_executable(model_test_bvh_bounds_portable model/test_bvh_bounds.cpp)
+  target_compile_definitions(model_test_bvh_bounds_portable PRIVATE GCRAY_F4_PORTABLE)
+  target_link_libraries(model_test_bvh_bounds_portable PRIVATE gcray_model gcray_test_support
+                        GTest::gtest_main gcray_warnings)
+  gtest_discover_tests(model_test_bvh_bounds_portable TEST_PREFIX "PortableLanes."
+                       DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
 endif()
 
 # File formats: meshes, images, cameras, marching cubes (not part of the kernels-only build).

@@ -1,5 +1,9 @@
-// BVH build (binned SAH, median splits below a depth limit) and its two traversals.
+// BVH build (binned SAH, median splits below a depth limit), its 2-wide host layout and the ray
+// cast. Closest-point queries live in bvh_closest_point.cpp.
 #include "model/geometry/bvh.hpp"
+
+#include "model/geometry/bvh_walk.hpp"
+#include "model/geometry/float_bounds.hpp"
 
 #include "runtime/error.hpp"
 
@@ -272,43 +276,12 @@ Bvh::Bvh(const TriangleMesh& mesh, int max_leaf_size) {
             corners_[3 * i + k] = mesh.vertices[mesh.faces[items[i].face][k]];
     }
     build_wide_nodes();
+    build_quad_nodes();
     slot_of_face_.resize(static_cast<std::size_t>(n));
-    planes_.resize(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i)
         slot_of_face_[static_cast<std::size_t>(order_[i])] = i;
-        const Vector3d& a = corners_[3 * i];
-        const Vector3d ab = corners_[3 * i + 1] - a, ac = corners_[3 * i + 2] - a;
-        const Vector3d cross = ab.cross(ac);
-        // sin^2 of the corner angle above 1e-6: the normal's direction error (~1e-16 / sin) then
-        // moves the bound by under 1e-13 of the triangle's size.
-        Eigen::Vector4d plane = Eigen::Vector4d::Zero();
-        if (cross.squaredNorm() > 1e-6 * ab.squaredNorm() * ac.squaredNorm() &&
-            cross.squaredNorm() > 1e-300) {
-            const Vector3d unit = cross.normalized();
-            plane << unit, unit.dot(a);
-        }
-        planes_[static_cast<std::size_t>(i)] = plane;
-    }
+    build_triangle_blocks();
 }
-
-namespace {
-
-// Float bounds that still contain the double value (and no undefined out-of-range casts).
-float round_down(double x) {
-    if (x > std::numeric_limits<float>::max())
-        return std::numeric_limits<float>::max();
-    if (x < -std::numeric_limits<float>::max())
-        return -std::numeric_limits<float>::infinity();
-    float f = static_cast<float>(x);
-    if (static_cast<double>(f) > x)
-        f = std::nextafter(f, -std::numeric_limits<float>::infinity());
-    return f;
-}
-float round_up(double x) {
-    return -round_down(-x);
-}
-
-} // namespace
 
 void Bvh::build_wide_nodes() {
     std::vector<int> wide_index(nodes_.size(), -1);
@@ -348,90 +321,6 @@ void Bvh::build_wide_nodes() {
         }
 }
 
-ClosestPoint Bvh::closest_point(const Vector3d& p) const {
-    return closest_point(p, -1);
-}
-
-ClosestPoint Bvh::closest_point(const Vector3d& p, int hint_face) const {
-    if (!p.allFinite()) { // no box comparison would hold; nothing is closest
-        ClosestPoint none;
-        none.point = Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-        none.distance_sq = std::numeric_limits<double>::quiet_NaN();
-        return none;
-    }
-    struct Entry {
-        int node;
-        double d_sq;
-    };
-    std::array<Entry, max_depth + 1> stack;
-    int top = 0;
-    ClosestPoint best;
-    int best_slot = -1;
-    const auto test_leaf = [&](int first, int count) {
-        for (int s = first; s < first + count; ++s) {
-            const Eigen::Vector4d& plane = planes_[static_cast<std::size_t>(s)];
-            const double h = plane.x() * p.x() + plane.y() * p.y() + plane.z() * p.z() - plane.w();
-            if (h * h > best.distance_sq)
-                continue;
-            const TrianglePoint tp = closest_point_on_triangle(
-                p, corners_[3 * s], corners_[3 * s + 1], corners_[3 * s + 2]);
-            const double d_sq = (p - tp.point).squaredNorm();
-            if (d_sq < best.distance_sq) {
-                best.distance_sq = d_sq;
-                best.point = tp.point;
-                best.feature = tp.feature;
-                best_slot = s;
-            }
-        }
-    };
-    if (hint_face >= 0 && hint_face < face_count())
-        test_leaf(slot_of_face_[static_cast<std::size_t>(hint_face)], 1);
-    int node = 0;
-    while (true) {
-        const WideNode& w = wide_[static_cast<std::size_t>(node)];
-        double d[2];
-        for (int k = 0; k < 2; ++k) {
-            double sum = 0.0;
-            for (int a = 0; a < 3; ++a) {
-                const double below = static_cast<double>(w.lo[a][k]) - p[a];
-                const double above = p[a] - static_cast<double>(w.hi[a][k]);
-                const double e = below > above ? below : above;
-                sum += e > 0.0 ? e * e : 0.0;
-            }
-            d[k] = sum;
-        }
-        // Leaves first: their triangles tighten the bound before any subtree is entered.
-        const int near = d[1] < d[0] ? 1 : 0, far = 1 - near;
-        for (const int k : {near, far})
-            if (w.child[k] < 0 && d[k] < best.distance_sq)
-                test_leaf(~w.child[k], w.count[k]);
-        const bool go_near = w.child[near] >= 0 && d[near] < best.distance_sq;
-        const bool go_far = w.child[far] >= 0 && d[far] < best.distance_sq;
-        if (go_near) {
-            if (go_far)
-                stack[top++] = {w.child[far], d[far]};
-            node = w.child[near];
-            continue;
-        }
-        if (go_far) {
-            node = w.child[far];
-            continue;
-        }
-        node = -1;
-        while (top > 0) {
-            const Entry e = stack[--top];
-            if (e.d_sq < best.distance_sq) {
-                node = e.node;
-                break;
-            }
-        }
-        if (node < 0)
-            break;
-    }
-    best.face = order_[static_cast<std::size_t>(best_slot)];
-    return best;
-}
-
 std::optional<RayHit> Bvh::intersect(const Vector3d& origin, const Vector3d& direction,
                                      double t_min, double t_max) const {
     std::optional<RayHit> hit;
@@ -466,61 +355,25 @@ std::optional<RayHit> Bvh::intersect(const Vector3d& origin, const Vector3d& dir
             }
         }
     };
-    struct Entry {
-        int node;
-        double t;
-    };
-    std::array<Entry, max_depth + 1> stack;
-    int top = 0;
-    int node = 0;
     constexpr double miss = std::numeric_limits<double>::infinity();
-    while (true) {
-        const WideNode& w = wide_[static_cast<std::size_t>(node)];
-        // Entry distance into each child's box, or infinity on a miss. A NaN slab (origin on a
-        // box plane with zero direction there) fails both comparisons: inside that slab.
-        double t_enter[2];
-        for (int k = 0; k < 2; ++k) {
-            double t_near = t_min, t_far = t_best;
-            for (int a = 0; a < 3; ++a) {
-                double t0 = (static_cast<double>(w.lo[a][k]) - origin[a]) * inv[a];
-                double t1 = (static_cast<double>(w.hi[a][k]) - origin[a]) * inv[a];
-                if (t0 > t1)
-                    std::swap(t0, t1);
-                if (t0 > t_near)
-                    t_near = t0;
-                if (t1 < t_far)
-                    t_far = t1;
-            }
-            t_enter[k] =
-                t_near <= t_far && w.count[k] + (w.child[k] >= 0 ? 1 : 0) > 0 ? t_near : miss;
+    // Entry distance into a child's box, or infinity on a miss. A NaN slab (origin on a box
+    // plane with zero direction there) fails both comparisons: inside that slab.
+    const auto enter = [&](const WideNode& w, int k) {
+        double t_near = t_min, t_far = t_best;
+        for (int a = 0; a < 3; ++a) {
+            double t0 = (static_cast<double>(w.lo[a][k]) - origin[a]) * inv[a];
+            double t1 = (static_cast<double>(w.hi[a][k]) - origin[a]) * inv[a];
+            if (t0 > t1)
+                std::swap(t0, t1);
+            if (t0 > t_near)
+                t_near = t0;
+            if (t1 < t_far)
+                t_far = t1;
         }
-        const int near = t_enter[1] < t_enter[0] ? 1 : 0, far = 1 - near;
-        for (const int k : {near, far})
-            if (w.child[k] < 0 && t_enter[k] < t_best)
-                test_leaf(~w.child[k], w.count[k]);
-        const bool go_near = w.child[near] >= 0 && t_enter[near] < t_best;
-        const bool go_far = w.child[far] >= 0 && t_enter[far] < t_best;
-        if (go_near) {
-            if (go_far)
-                stack[top++] = {w.child[far], t_enter[far]};
-            node = w.child[near];
-            continue;
-        }
-        if (go_far) {
-            node = w.child[far];
-            continue;
-        }
-        node = -1;
-        while (top > 0) {
-            const Entry e = stack[--top];
-            if (e.t < t_best) {
-                node = e.node;
-                break;
-            }
-        }
-        if (node < 0)
-            break;
-    }
+        return t_near <= t_far && w.count[k] + (w.child[k] >= 0 ? 1 : 0) > 0 ? t_near : miss;
+    };
+    walk_two_wide<max_depth>(
+        wide_.data(), enter, [&] { return t_best; }, test_leaf);
     return hit;
 }
 

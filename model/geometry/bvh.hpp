@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <utility>
 #include <vector>
 
 namespace gcray::geom {
@@ -75,6 +76,17 @@ class Bvh {
     // in Morton order pass the previous query's face).
     ClosestPoint closest_point(const Eigen::Vector3d& p, int hint_face) const;
 
+    // Up to packet_size queries walked through the tree together, for batches of nearby queries
+    // (e.g. neighbours along a space-filling curve): each node's bounds are tested for all of
+    // them in one SIMD pass, so a node shared by their walks is fetched and decided once.
+    // out[i] is closest_point(p[i]) (distance exact; ties may go to another face). Every query's
+    // bound is first seeded by the faces hint_faces[0..hint_count) (out-of-range ones ignored):
+    // the previous packet's answers are good hints. Throws InvalidArgument for a count outside
+    // [1, packet_size] or a negative hint_count.
+    static constexpr int packet_size = 16;
+    void closest_points(const Eigen::Vector3d* p, int count, const int* hint_faces, int hint_count,
+                        ClosestPoint* out) const;
+
     // The nearest hit with t in (t_min, t_max) along origin + t * direction (direction need not
     // be unit; t is in its units). Both sides of a triangle are hit. A zero or non-finite ray
     // hits nothing.
@@ -106,14 +118,74 @@ class Bvh {
     };
     void build_wide_nodes();
 
+    // The layout closest-point queries use: four children per node, their bounds as float lanes
+    // ([axis][child], rounded outwards) so one SIMD pass bounds the distance to all four. A
+    // distance query's cost is the nodes whose bound is nearer than the answer; halving the
+    // depth halves the node visits and their unpredictable branches. Besides its box, each child
+    // has a slab: the range [slab_lo, slab_hi] of normal . x over its corners, normal being the
+    // (float) mean direction of its triangles' normals. A patch of a curved surface is thin
+    // along its normal but its axis-aligned box is not, and a query inside a closed surface sees
+    // whole patches at nearly its own distance: the slab prunes them where the box cannot.
+    // Children are encoded as in WideNode; an absent child has an empty box (lo = +inf,
+    // hi = -inf) and count 0; a child without a useful normal has normal 0, slab (-inf, inf).
+    struct alignas(64) QuadNode {
+        float lo[3][4], hi[3][4];
+        float normal[3][4], slab_lo[4], slab_hi[4];
+        std::int32_t child[4];
+        std::int32_t count[4];
+    };
+    // Leaf slot range [first, end) of every binary node, which the quad build needs.
+    using SlotRanges = std::vector<std::pair<int, int>>;
+    // Child bounds of quad node `q`, lane k, from binary node `c` (null: an absent child).
+    void set_quad_child(QuadNode& q, int k, const BvhNode* c, const SlotRanges& ranges) const;
+    int build_quad_node(int binary_node, const SlotRanges& ranges);
+    void build_quad_nodes();
+    // The float copy of a query that the bounds of TriangleBlock take, with their rounding
+    // allowance.
+    struct FloatQuery {
+        float p[3];
+        float slack;
+    };
+    FloatQuery float_query(const Eigen::Vector3d& p) const;
+    // The exact test of leaf slot s: true (and best, best_slot updated) when it is nearer.
+    bool test_slot(const Eigen::Vector3d& p, int s, ClosestPoint& best, int& best_slot) const {
+        const TrianglePoint tp =
+            closest_point_on_triangle(p, corners_[3 * s], corners_[3 * s + 1], corners_[3 * s + 2]);
+        const double d_sq = (p - tp.point).squaredNorm();
+        if (!(d_sq < best.distance_sq))
+            return false;
+        best.distance_sq = d_sq;
+        best.point = tp.point;
+        best.feature = tp.feature;
+        best_slot = s;
+        return true;
+    }
+    // Tests the triangles in leaf slots [first, first + count) against `best`, skipping those
+    // whose block bound is already beyond it (no bounds at all when fq is null).
+    void closest_in_leaf(const Eigen::Vector3d& p, const FloatQuery* fq, int first, int count,
+                         ClosestPoint& best, int& best_slot) const;
+    // The walk over the 2-wide nodes with double box distances: exact for any finite query; serves
+    // queries or meshes too far from the origin for the float lanes of QuadNode.
+    void closest_point_double(const Eigen::Vector3d& p, ClosestPoint& best, int& best_slot) const;
+
+    std::vector<QuadNode> quad_;
+    // Whether the mesh's box lies within float_walk_limit of the origin (see closest_point).
+    bool float_walk_ok_ = false;
     std::vector<WideNode> wide_;
     std::vector<BvhNode> nodes_;
     std::vector<int> order_;
     std::vector<Eigen::Vector3d> corners_; // 3 per leaf slot
-    // Per leaf slot: unit normal and offset of the triangle's plane, (n . p - w)^2 being a lower
-    // bound on the squared distance that rejects a triangle for one dot product; all zero (never
-    // rejects) for slivers, whose normal is too imprecise to bound anything.
-    std::vector<Eigen::Vector4d> planes_;
+    // Lower bounds on the distances to the triangles of leaf slots, four slots (lanes) per
+    // block: the rows of triangle_bound (bvh_bounds.hpp), [row][x, y, z, w][lane]. Nearly the
+    // exact distance for a few float dot products, so the exact double test runs for few
+    // triangles besides the closest.
+    struct alignas(64) TriangleBlock {
+        float row[8][4][4]; // 8 = triangle_rows
+    };
+    void build_triangle_blocks();
+    std::vector<TriangleBlock> blocks_;
+    // The largest coordinate magnitude of any corner: scales the float rounding allowance.
+    double corner_extent_ = 0;
     std::vector<int> slot_of_face_;
     int depth_ = 0;
 };

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -327,7 +328,22 @@ std::vector<std::uint32_t> morton_order(const Vector3d* points, std::size_t coun
         }
         keys[i] = {key, static_cast<std::uint32_t>(i)};
     }
-    std::sort(keys.begin(), keys.end());
+    // LSD radix sort, 6 passes of 11 bits over the 63-bit keys: stable, so equal keys keep
+    // their index order (the order std::sort of the pairs gives), at ~1/4 of its time, which
+    // matters because the sort runs before the threads start.
+    constexpr int digit_bits = 11;
+    constexpr std::size_t buckets = std::size_t{1} << digit_bits;
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> other(count);
+    for (int shift = 0; shift < 63; shift += digit_bits) {
+        std::vector<std::size_t> start(buckets + 1, 0);
+        for (const auto& k : keys)
+            ++start[((k.first >> shift) & (buckets - 1)) + 1];
+        for (std::size_t b = 0; b < buckets; ++b)
+            start[b + 1] += start[b];
+        for (const auto& k : keys)
+            other[start[(k.first >> shift) & (buckets - 1)]++] = k;
+        keys.swap(other);
+    }
     std::vector<std::uint32_t> order(count);
     for (std::size_t i = 0; i < count; ++i)
         order[i] = keys[i].second;
@@ -336,9 +352,9 @@ std::vector<std::uint32_t> morton_order(const Vector3d* points, std::size_t coun
 
 } // namespace
 
-template <typename Query>
+template <typename Finish>
 void MeshDistance::batch(const Vector3d* points, std::size_t count, double* out, int threads,
-                         const char* what, const Query& query) const {
+                         const char* what, const Finish& finish) const {
     if (count == 0)
         return;
     if (points == nullptr || out == nullptr)
@@ -355,23 +371,52 @@ void MeshDistance::batch(const Vector3d* points, std::size_t count, double* out,
     const std::vector<std::uint32_t> order =
         count >= 4096 ? morton_order(points, count, bvh_.nodes()[0]) : std::vector<std::uint32_t>{};
     const auto run = [&](std::size_t begin, std::size_t end) {
-        int hint = -1; // the previous query's closest face: an upper bound close to the answer
-        for (std::size_t i = begin; i < end; ++i) {
-            const std::size_t j = order.empty() ? i : order[i];
-            out[j] = query(points[j], hint);
+        if (order.empty()) {
+            int hint = -1; // the previous query's closest face: an upper bound close to the answer
+            for (std::size_t i = begin; i < end; ++i) {
+                const ClosestPoint c = bvh_.closest_point(points[i], hint);
+                hint = c.face;
+                out[i] = finish(points[i], c);
+            }
+            return;
+        }
+        // Neighbours along the curve walk the tree together; the previous packet's answers seed
+        // the bounds.
+        constexpr int width = Bvh::packet_size;
+        int hints[width];
+        int hint_count = 0;
+        for (std::size_t i = begin; i < end; i += width) {
+            const int m = static_cast<int>(std::min<std::size_t>(width, end - i));
+            Vector3d p[width];
+            ClosestPoint c[width];
+            for (int k = 0; k < m; ++k)
+                p[k] = points[order[i + static_cast<std::size_t>(k)]];
+            bvh_.closest_points(p, m, hints, hint_count, c);
+            for (int k = 0; k < m; ++k) {
+                out[order[i + static_cast<std::size_t>(k)]] = finish(p[k], c[k]);
+                hints[k] = c[k].face;
+            }
+            hint_count = m;
         }
     };
     if (n_threads == 1) {
         run(0, count);
         return;
     }
-    // Contiguous runs of the curve per thread: each works on its own region of the mesh.
+    // Threads take contiguous runs of the curve (each a region of the mesh) from a shared
+    // counter: queries far from the surface cost several times those near it, so equal shares
+    // up front would leave threads idle.
+    constexpr std::size_t run_length = 2048;
+    std::atomic<std::size_t> next{0};
+    const auto worker = [&] {
+        for (std::size_t begin; (begin = next.fetch_add(run_length)) < count;)
+            run(begin, std::min(count, begin + run_length));
+    };
     std::vector<std::thread> pool;
     pool.reserve(n_threads - 1);
-    const std::size_t chunk = (count + n_threads - 1) / n_threads;
     for (std::size_t t = 1; t < n_threads; ++t)
-        pool.emplace_back(run, std::min(count, t * chunk), std::min(count, (t + 1) * chunk));
-    run(0, std::min(count, chunk));
+        pool.emplace_back(worker);
+    worker();
     for (std::thread& th : pool)
         th.join();
 }
@@ -379,21 +424,13 @@ void MeshDistance::batch(const Vector3d* points, std::size_t count, double* out,
 void MeshDistance::signed_distances(const Vector3d* points, std::size_t count, double* out,
                                     int threads) const {
     batch(points, count, out, threads, "MeshDistance::signed_distances",
-          [this](const Vector3d& p, int& hint) {
-              const ClosestPoint c = bvh_.closest_point(p, hint);
-              hint = c.face;
-              return signed_from(p, c);
-          });
+          [this](const Vector3d& p, const ClosestPoint& c) { return signed_from(p, c); });
 }
 
 void MeshDistance::unsigned_distances(const Vector3d* points, std::size_t count, double* out,
                                       int threads) const {
     batch(points, count, out, threads, "MeshDistance::unsigned_distances",
-          [this](const Vector3d& p, int& hint) {
-              const ClosestPoint c = bvh_.closest_point(p, hint);
-              hint = c.face;
-              return std::sqrt(c.distance_sq);
-          });
+          [](const Vector3d&, const ClosestPoint& c) { return std::sqrt(c.distance_sq); });
 }
 
 std::vector<double> MeshDistance::signed_distances(const std::vector<Vector3d>& points,

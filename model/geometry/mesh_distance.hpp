@@ -47,10 +47,12 @@ class MeshDistance {
     double winding_number(const Eigen::Vector3d& p) const;
 
     // Signed distances of points[0..count) into out[0..count), split over `threads` threads
-    // (0: std::thread::hardware_concurrency()). Large batches are evaluated in Morton order
-    // for cache locality, each query's bound seeded by the previous one's closest face; results
-    // are the same as one signed_distance call per point (a tie between equidistant faces may
-    // pick another face, whose pseudonormal gives the same sign).
+    // (0: std::thread::hardware_concurrency()). Large batches (>= 4096) are sorted along a
+    // Morton curve and walked in packets of Bvh::packet_size neighbours (Bvh::closest_points),
+    // each packet's bounds seeded by the previous packet's faces; threads take runs of the
+    // curve as they finish. Dense batches gain the most: the packets' walks overlap more.
+    // Results are the same as one signed_distance call per point (a tie between equidistant
+    // faces may pick another face, whose pseudonormal gives the same sign).
     void signed_distances(const Eigen::Vector3d* points, std::size_t count, double* out,
                           int threads = 0) const;
     std::vector<double> signed_distances(const std::vector<Eigen::Vector3d>& points,
@@ -66,9 +68,11 @@ class MeshDistance {
     static constexpr double beta = 2.0;
 
   private:
-    template <typename Query>
+    // Closest points of a batch (Morton-ordered packets when large), each turned into the
+    // output by finish(p, closest point).
+    template <typename Finish>
     void batch(const Eigen::Vector3d* points, std::size_t count, double* out, int threads,
-               const char* what, const Query& query) const;
+               const char* what, const Finish& finish) const;
     double pseudonormal_sign(const Eigen::Vector3d& p, const ClosestPoint& c) const;
     // The signed distance of p given its closest point c.
     double signed_from(const Eigen::Vector3d& p, const ClosestPoint& c) const;

@@ -1,6 +1,7 @@
 // BVH tests: closest points on triangles against an independent construction, BVH closest points
-// and ray hits against brute force on closed meshes and triangle soup, tree invariants, the
-// depth bound on adversarial input, and errors for bad meshes.
+// (single and in packets) and ray hits against brute force on closed meshes and triangle soup,
+// queries and meshes beyond the float walks' range, tree invariants, the depth bound on
+// adversarial input, and errors for bad meshes.
 #include "model/geometry/bvh.hpp"
 #include "model/geometry/mesh_primitives.hpp"
 #include "runtime/error.hpp"
@@ -69,6 +70,17 @@ Vector3d reference_closest(const Vector3d& p, const Vector3d& a, const Vector3d&
         if (inside && (p - q).squaredNorm() < (p - best).squaredNorm())
             best = q;
     }
+    return best;
+}
+
+// The exact squared distance from p to the mesh, by trying every triangle.
+double brute_force_distance_sq(const TriangleMesh& m, const Vector3d& p) {
+    double best = std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector3i& f : m.faces)
+        best = std::min(best, (p - closest_point_on_triangle(p, m.vertices[f[0]], m.vertices[f[1]],
+                                                             m.vertices[f[2]])
+                                       .point)
+                                  .squaredNorm());
     return best;
 }
 
@@ -182,6 +194,48 @@ TEST_P(BvhOnMeshes, ClosestPointEqualsBruteForce) {
                 closest_point_on_triangle(p, m.vertices[f[0]], m.vertices[f[1]], m.vertices[f[2]])
                     .point;
             ASSERT_NEAR((q - got.point).norm(), 0.0, 1e-12);
+        }
+    }
+}
+
+// Packets as the batch path forms them (nearby queries, the previous packet's faces as hints),
+// of every size up to packet_size, against brute force and against single queries.
+TEST_P(BvhOnMeshes, PacketsEqualBruteForceAndSingleQueries) {
+    const TriangleMesh m = mesh(GetParam());
+    for (const int leaf : {1, 4, 9}) {
+        const Bvh bvh(m, leaf);
+        std::mt19937 rng(200 + leaf);
+        std::vector<int> hints;
+        for (int packet = 0; packet < 60; ++packet) {
+            const int n = 1 + packet % Bvh::packet_size;
+            // A cluster around a random point (or a vertex), or scattered points.
+            const Vector3d centre =
+                packet % 3 == 0 ? m.vertices[rng() % m.vertices.size()] : random_point(rng, 1.5);
+            const double spread = packet % 4 == 3 ? 1.5 : 0.05;
+            std::vector<Vector3d> p(static_cast<std::size_t>(n));
+            for (Vector3d& q : p)
+                q = centre + random_point(rng, spread);
+            std::vector<ClosestPoint> got(static_cast<std::size_t>(n));
+            bvh.closest_points(p.data(), n, hints.data(), static_cast<int>(hints.size()),
+                               got.data());
+            hints.clear();
+            for (int i = 0; i < n; ++i) {
+                const ClosestPoint& c = got[static_cast<std::size_t>(i)];
+                const Vector3d& q = p[static_cast<std::size_t>(i)];
+                ASSERT_NEAR(std::sqrt(c.distance_sq), std::sqrt(brute_force_distance_sq(m, q)),
+                            1e-9)
+                    << "leaf " << leaf << " packet " << packet << " query " << i;
+                ASSERT_NEAR(c.distance_sq, bvh.closest_point(q).distance_sq, 1e-15);
+                ASSERT_GE(c.face, 0);
+                const Eigen::Vector3i& f = m.faces[static_cast<std::size_t>(c.face)];
+                const TrianglePoint tp = closest_point_on_triangle(
+                    q, m.vertices[f[0]], m.vertices[f[1]], m.vertices[f[2]]);
+                ASSERT_EQ(tp.point, c.point);
+                ASSERT_EQ(tp.feature, c.feature);
+                hints.push_back(c.face);
+            }
+            if (packet % 5 == 4) // stale, repeated and out-of-range hints are harmless
+                hints = {-1, static_cast<int>(m.faces.size()), hints.front(), hints.front()};
         }
     }
 }
@@ -320,6 +374,62 @@ TEST(Bvh, RejectsBadMeshes) {
             << e.what();
     }
     EXPECT_THROW(Bvh(icosphere(0, 1), 0), InvalidArgument);
+}
+
+// Queries the float walks cannot take (non-finite, or beyond 1e18 where float squares
+// overflow) mixed into a packet: NaN answers for the former, exact ones for the latter, and the
+// other lanes unaffected.
+TEST(Bvh, PacketLanesBeyondFloatRangeFallBack) {
+    const TriangleMesh m = icosphere(3, 0.8);
+    const Bvh bvh(m);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const std::vector<Vector3d> p = {Vector3d(0.1, 0.2, 0.3), Vector3d(nan, 0, 0),
+                                     Vector3d(3e18, -1e19, 0.5), Vector3d(0.9, 0.0, 0.1),
+                                     Vector3d(0, std::numeric_limits<double>::infinity(), 0)};
+    std::vector<ClosestPoint> got(p.size());
+    const int hint = 7;
+    bvh.closest_points(p.data(), static_cast<int>(p.size()), &hint, 1, got.data());
+    for (std::size_t i = 0; i < p.size(); ++i) {
+        if (!p[i].allFinite()) {
+            EXPECT_TRUE(std::isnan(got[i].distance_sq)) << i;
+            EXPECT_EQ(got[i].face, -1) << i;
+            continue;
+        }
+        const double exact = brute_force_distance_sq(m, p[i]);
+        EXPECT_NEAR(std::sqrt(got[i].distance_sq), std::sqrt(exact), 1e-9 * (1 + std::sqrt(exact)))
+            << i;
+    }
+}
+
+// A mesh beyond 1e18 takes the exact double walk, single and in packets.
+TEST(Bvh, MeshBeyondFloatRangeUsesTheDoubleWalk) {
+    TriangleMesh m = torus_mesh(0.7, 0.25, 20, 9);
+    for (Vector3d& v : m.vertices)
+        v = 4e18 * v + Vector3d(1e19, 0, 0);
+    const Bvh bvh(m);
+    std::mt19937 rng(12);
+    std::vector<Vector3d> p;
+    for (int i = 0; i < 40; ++i)
+        p.push_back(Vector3d(1e19, 0, 0) + 6e18 * random_point(rng, 1.0));
+    for (std::size_t i = 0; i < p.size(); i += 4) {
+        ClosestPoint got[4];
+        bvh.closest_points(&p[i], 4, nullptr, 0, got);
+        for (std::size_t k = 0; k < 4; ++k) {
+            const double exact = std::sqrt(brute_force_distance_sq(m, p[i + k]));
+            EXPECT_NEAR(std::sqrt(got[k].distance_sq), exact, 1e-12 * 1e19) << i + k;
+            EXPECT_NEAR(std::sqrt(bvh.closest_point(p[i + k]).distance_sq), exact, 1e-12 * 1e19);
+        }
+    }
+}
+
+TEST(Bvh, ClosestPointsRejectsBadArguments) {
+    const Bvh bvh(icosphere(1, 1));
+    const Vector3d p[Bvh::packet_size + 1] = {};
+    ClosestPoint out[Bvh::packet_size + 1];
+    EXPECT_THROW(bvh.closest_points(p, 0, nullptr, 0, out), InvalidArgument);
+    EXPECT_THROW(bvh.closest_points(p, Bvh::packet_size + 1, nullptr, 0, out), InvalidArgument);
+    EXPECT_THROW(bvh.closest_points(p, 1, nullptr, -1, out), InvalidArgument);
+    EXPECT_THROW(bvh.closest_points(p, 1, nullptr, 2, out), InvalidArgument);
 }
 
 // A hint face (any face, near or far, or out of range) seeds the bound but never changes the
