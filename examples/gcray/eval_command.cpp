@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 const char* kHelp =
     "usage: gcray eval --data DIR --method M [--method M ...] [--views A:B] [--subsets K]\n"
     "                  [--seed S] [--out FILE.json] [--markdown FILE.md] [--colmap-timeout S]\n"
-    "                  [--colmap-threads T] [--json]\n\n"
+    "                  [--colmap-threads T] [--colmap-mapper-arg A ...] [--json]\n\n"
     "Scores pose sources on the scenes listed in DIR/dataset.json (gcray render's layout):\n"
     "for each scene and each N in A..B, K ordered view subsets (subset 0 = views 0..N-1,\n"
     "the others seeded shuffles; the first view of a subset defines the normalised frame).\n"
@@ -46,6 +46,9 @@ const char* kHelp =
     "  --markdown FILE            the tables also to FILE\n"
     "  --colmap-timeout S         wall-clock limit per COLMAP step in seconds (default 300)\n"
     "  --colmap-threads T         COLMAP threads (default 2)\n"
+    "  --colmap-mapper-arg A      pass A on to `colmap mapper` (repeat it, one word each, e.g.\n"
+    "                             --colmap-mapper-arg --Mapper.init_min_num_inliers\n"
+    "                             --colmap-mapper-arg 15)\n"
     "  --json                     print the JSON report on stdout instead of the tables\n\n"
     "Metrics: rotation accuracy @15 deg over ordered pairs, translation accuracy @0.1 in the\n"
     "normalised frame (GT centre: the stored scene's origin, the object centre; predicted\n"
@@ -55,21 +58,25 @@ const char* kHelp =
     "Exit codes: 0 ok, 1 usage (unknown method, bad option), 2 bad input (missing or\n"
     "malformed dataset, naming the file).\n";
 
-std::vector<std::string> take_methods(std::vector<std::string>& args) {
-    std::vector<std::string> methods, rest;
+// Removes every "--NAME VALUE" and "--NAME=VALUE" from args and returns the values in order.
+// A value may start with "--" only where `dashed_values` (words passed on to another program).
+std::vector<std::string> take_repeated(std::vector<std::string>& args, const std::string& name,
+                                       bool dashed_values) {
+    const std::string flag = "--" + name;
+    std::vector<std::string> values, rest;
     for (std::size_t i = 0; i < args.size(); ++i) {
-        if (args[i].rfind("--method=", 0) == 0) {
-            methods.push_back(args[i].substr(9));
-        } else if (args[i] == "--method") {
-            if (i + 1 >= args.size() || args[i + 1].rfind("--", 0) == 0)
-                throw UsageError("option --method needs a value");
-            methods.push_back(args[++i]);
+        if (args[i].rfind(flag + "=", 0) == 0) {
+            values.push_back(args[i].substr(flag.size() + 1));
+        } else if (args[i] == flag) {
+            if (i + 1 >= args.size() || (!dashed_values && args[i + 1].rfind("--", 0) == 0))
+                throw UsageError("option " + flag + " needs a value");
+            values.push_back(args[++i]);
         } else {
             rest.push_back(args[i]);
         }
     }
     args = rest;
-    return methods;
+    return values;
 }
 
 std::pair<int, int> parse_views(const std::string& text) {
@@ -137,7 +144,8 @@ int run_eval(const std::vector<std::string>& raw_args) {
             std::fputs(kHelp, stdout);
             return kExitOk;
         }
-    const std::vector<std::string> method_specs = take_methods(args);
+    const std::vector<std::string> method_specs = take_repeated(args, "method", false);
+    const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
     const Options opt(args, {"help", "json"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
                        "colmap-threads"});
@@ -168,6 +176,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     if (threads < 1 || threads > 256)
         throw UsageError("--colmap-threads needs 1 .. 256");
     colmap.num_threads = static_cast<int>(threads);
+    colmap.mapper_args = mapper_args;
 
     std::vector<std::unique_ptr<eval::PoseSource>> owned;
     std::vector<eval::PoseSource*> methods;

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Checks `gcray eval`: --help, an unknown method (exit 1), a missing dataset (exit 2, naming
 # dataset.json), and a small end-to-end run on two rendered scenes (N 2:3, 2 subsets, gt-noise)
-# that prints the tables with exact ones for the noiseless source and writes JSON and Markdown.
+# that prints the tables with exact ones for the noiseless source and writes JSON and Markdown;
+# --colmap-mapper-arg reaching a (fake) colmap's mapper.
 # Usage: eval_command.sh <path-to-gcray>
 set -u
 gcray="$1"
@@ -39,6 +40,20 @@ grep -q '"format": "gcray.eval"' "$tmp/r.json" || { echo "FAIL: no JSON report";
     { echo "FAIL: expected 2 scenes x 2 N x 2 subsets x 2 methods = 16 subsets"; fail=1; }
 "$gcray" eval --data "$data" --method gt-noise --views 2 --subsets 1 --json 2>/dev/null |
     grep -q '"aggregates"' || { echo "FAIL: --json"; fail=1; }
+
+# --colmap-mapper-arg words reach `colmap mapper` in order (a fake colmap on PATH records its
+# calls and builds no model, so every subset is a miss, not an error).
+mkdir -p "$tmp/bin"
+printf '#!/bin/sh\necho "$@" >>"%s/colmap-calls"\nexit 0\n' "$tmp" >"$tmp/bin/colmap"
+chmod +x "$tmp/bin/colmap"
+out=$(PATH="$tmp/bin:$PATH" "$gcray" eval --data "$data" --method colmap --views 2 --subsets 1 \
+    --colmap-mapper-arg --Mapper.init_min_num_inliers --colmap-mapper-arg=15 2>"$tmp/err")
+rc=$?
+[[ $rc -eq 0 ]] || { echo "FAIL: eval with a model-less colmap exited $rc: $(cat "$tmp/err")"; fail=1; }
+grep -q "^mapper .*--Mapper.init_min_num_inliers 15" "$tmp/colmap-calls" ||
+    { echo "FAIL: mapper args not passed: $(cat "$tmp/colmap-calls" 2>&1)"; fail=1; }
+grep -qF -- "| colmap | 0.000 |" <<<"$out" || { echo "FAIL: colmap misses not scored: $out"; fail=1; }
+expect 1 "colmap-mapper-arg needs a value" eval --data "$data" --method colmap --colmap-mapper-arg
 
 # A scene whose cameras.json is damaged is named.
 echo "{" >"$data/proc_000001/cameras.json"
