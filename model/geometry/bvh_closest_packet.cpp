@@ -37,6 +37,7 @@ int less_mask(const F4 (&v)[groups], const float* bound) {
 
 } // namespace
 
+GCRAY_LANES_AVX2_CLONE
 void Bvh::closest_points(const Vector3d* p, int count, const int* hint_faces, int hint_count,
                          ClosestPoint* out) const {
     if (count < 1 || count > width)

@@ -39,6 +39,7 @@ Bvh::FloatQuery Bvh::float_query(const Vector3d& p) const {
     return fq;
 }
 
+GCRAY_LANES_AVX2_CLONE
 void Bvh::closest_in_leaf(const Vector3d& p, const FloatQuery* fq, int first, int count,
                           ClosestPoint& best, int& best_slot) const {
     const int end = first + count;
@@ -66,6 +67,7 @@ ClosestPoint Bvh::closest_point(const Vector3d& p) const {
     return closest_point(p, -1);
 }
 
+GCRAY_LANES_AVX2_CLONE
 ClosestPoint Bvh::closest_point(const Vector3d& p, int hint_face) const {
     ClosestPoint best;
     if (!p.allFinite()) { // no box comparison would hold; nothing is closest
