@@ -4,6 +4,7 @@
 // forced GPU-style (work-group per row, local-memory tree) and scalar tunables, so every kernel
 // path is exercised on whatever device runs the tests.
 #include "runtime/ops/layernorm.hpp"
+#include "tests/support/row_shapes.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -16,20 +17,8 @@ using namespace gcray;
 
 namespace {
 
-struct Shape2 {
-    int rows, cols;
-};
-// Every R in {1, 3, 37, 257} with every C in {1, 5, 64, 129, 768}, plus longer rows.
-std::vector<Shape2> all_shapes() {
-    std::vector<Shape2> v;
-    for (const int r : {1, 3, 37, 257})
-        for (const int c : {1, 5, 64, 129, 768})
-            v.push_back({r, c});
-    for (const Shape2 s : std::vector<Shape2>{{64, 100}, {5, 1031}})
-        v.push_back(s);
-    return v;
-}
-const std::vector<Shape2> kShapes = all_shapes();
+using Shape2 = test::RowShape;
+const std::vector<Shape2> kShapes = test::row_shapes({{64, 100}, {5, 1031}});
 
 struct Reference {
     std::vector<double> out, mean, rstd;
