@@ -146,13 +146,14 @@ int main(int argc, char** argv) {
                             c.tb ? CblasTrans : CblasNoTrans, c.M, c.N, c.K, 1.f, A.data(), a_cols,
                             B.data(), b_cols, 0.f, host_c.data(), c.N);
             };
-            cl_command_queue queue = ctx.queue();
+            cl_command_queue queue = ctx.queue()();
             auto clblast_gemm = [&] {
                 const clblast::StatusCode s = clblast::Gemm<float>(
                     clblast::Layout::kRowMajor,
                     c.ta ? clblast::Transpose::kYes : clblast::Transpose::kNo,
                     c.tb ? clblast::Transpose::kYes : clblast::Transpose::kNo, c.M, c.N, c.K, 1.f,
-                    ta.mem(), 0, a_cols, tb.mem(), 0, b_cols, 0.f, tc2.mem(), 0, c.N, &queue);
+                    ta.mem(), ta.offset(), a_cols, tb.mem(), tb.offset(), b_cols, 0.f, tc2.mem(),
+                    tc2.offset(), c.N, &queue);
                 if (s != clblast::StatusCode::kSuccess)
                     throw Error("CLBlast Gemm failed with status " +
                                 std::to_string(static_cast<int>(s)));

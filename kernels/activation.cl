@@ -43,7 +43,9 @@ floatv gelu_grad(const floatv x) {
 }
 
 // SiLU x * sigmoid(x). For x -> -inf, exp(-x) overflows to inf and x / inf gives -0, not NaN.
-floatv silu(const floatv x) { return x / (1.f + exp(-x)); }
+floatv silu(const floatv x) {
+    return x / (1.f + exp(-x));
+}
 floatv silu_grad(const floatv x) {
     const floatv s = 1.f / (1.f + exp(-x));
     return s * (1.f + x * (1.f - s));
@@ -55,7 +57,9 @@ floatv softplus(const floatv x, const float beta) {
     const floatv z = beta * x;
     return (fmax(z, 0.f) + log1p(exp(-fabs(z)))) / beta;
 }
-floatv softplus_grad(const floatv x, const float beta) { return 1.f / (1.f + exp(-beta * x)); }
+floatv softplus_grad(const floatv x, const float beta) {
+    return 1.f / (1.f + exp(-beta * x));
+}
 
 // The count < ACT_VEC valid elements at p as a vector padded with zeros, and the way back.
 floatv load_tail(__global const float* p, const int count) {
@@ -80,9 +84,11 @@ void store_tail(const floatv x, __global float* p, const int count) {
 
 // Forward: out = f(in). Backward: d_in = d_out * f'(in).
 #define FORWARD_KERNEL(name, EXPR)                                                                 \
-    __kernel void name(__global float* out,      /* [n] */                                         \
-                       __global const float* in, /* [n] */                                         \
+    __kernel void name(__global float* out, const uint out_off,     /* [n] */                      \
+                       __global const float* in, const uint in_off, /* [n] */                      \
                        const int n, const float beta) {                                            \
+        out += out_off;                                                                            \
+        in += in_off;                                                                              \
         const int i0 = get_global_id(0) * ACT_VEC;                                                 \
         if (i0 >= n)                                                                               \
             return;                                                                                \
@@ -91,17 +97,20 @@ void store_tail(const floatv x, __global float* p, const int count) {
         ACT_STORE(EXPR, out);                                                                      \
     }
 #define BACKWARD_KERNEL(name, EXPR)                                                                \
-    __kernel void name(__global float* d_in,        /* [n] assigned */                             \
-                       __global const float* d_out, /* [n] */                                      \
-                       __global const float* in,    /* [n] pre-activation input */                 \
+    __kernel void name(__global float* d_in, const uint d_in_off,         /* [n] assigned */       \
+                       __global const float* d_out, const uint d_out_off, /* [n] */                \
+                       __global const float* in, const uint in_off, /* [n] pre-activation input */ \
                        const int n, const float beta) {                                            \
+        d_in += d_in_off;                                                                          \
+        d_out += d_out_off;                                                                        \
+        in += in_off;                                                                              \
         const int i0 = get_global_id(0) * ACT_VEC;                                                 \
         if (i0 >= n)                                                                               \
             return;                                                                                \
         const int count = min(ACT_VEC, n - i0);                                                    \
         const floatv x = ACT_LOAD(in);                                                             \
         const floatv dy = ACT_LOAD(d_out);                                                         \
-        ACT_STORE(dy * (EXPR), d_in);                                                              \
+        ACT_STORE(dy*(EXPR), d_in);                                                                \
     }
 
 // beta is used by softplus only; the other kernels take it so all six share one launcher.

@@ -36,14 +36,21 @@ void store_tail(const floatv x, __global float* p, const int count) {
 // g = grad * gscale; m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2;
 // param -= lr * ((m / bc1) / (sqrt(v / bc2) + eps) + weight_decay * param), bc = 1 - beta^step.
 // inv_bc1 = 1 / bc1 and inv_bc2 = 1 / bc2 come from the host, which knows the step number.
-__kernel void adamw_step(__global float* restrict param,            // [n] updated in place
-                         __global float* restrict m,                // [n] first moment
-                         __global float* restrict v,                // [n] second moment
-                         __global const float* restrict grad,       // [n]
-                         __global const float* restrict grad_scale, // [1], read if use_scale
+__kernel void adamw_step(__global float* restrict param,
+                         const uint param_off,                         // [n] updated in place
+                         __global float* restrict m, const uint m_off, // [n] first moment
+                         __global float* restrict v, const uint v_off, // [n] second moment
+                         __global const float* restrict grad, const uint grad_off, // [n]
+                         __global const float* restrict grad_scale,
+                         const uint grad_scale_off, // [1], read if use_scale
                          const int n, const float lr, const float beta1, const float beta2,
                          const float eps, const float weight_decay, const float inv_bc1,
                          const float inv_bc2, const int use_scale) {
+    param += param_off;
+    m += m_off;
+    v += v_off;
+    grad += grad_off;
+    grad_scale += grad_scale_off;
     const int i0 = get_global_id(0) * AW_VEC;
     if (i0 >= n)
         return;
@@ -57,8 +64,8 @@ __kernel void adamw_step(__global float* restrict param,            // [n] updat
 
     const floatv m_new = beta1 * mo + (1.f - beta1) * g;
     const floatv v_new = beta2 * ve + (1.f - beta2) * g * g;
-    const floatv p_new = p - lr * ((m_new * inv_bc1) / (sqrt(v_new * inv_bc2) + eps) +
-                                   weight_decay * p);
+    const floatv p_new =
+        p - lr * ((m_new * inv_bc1) / (sqrt(v_new * inv_bc2) + eps) + weight_decay * p);
     if (full) {
         STOREV(p_new, param + i0);
         STOREV(m_new, m + i0);

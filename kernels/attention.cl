@@ -116,24 +116,32 @@ inline int att_key_kept(__global const int* key_mask, int has_mask, int b, int j
 // Forward: out = softmax(scale * Q K^T, masked) V per head; lse = log-sum-exp of the scaled
 // scores per query row (natural log), -INFINITY for a row whose keys are all masked (its output
 // is 0). Global size: (ceil(q_len / (ATT_ROWS * ATT_ROW_VECS)) rounded up to ATT_WG, B * H).
-__kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] (layout above)
-                                __global const float* restrict k, // [B, Tk, *]
-                                __global const float* restrict v, // [B, Tk, *]
-                                __global const int* restrict key_mask, // [B, Tk] if has_mask
-                                __global float* restrict out,          // [B, Tq, *]
-                                __global float* restrict lse,          // [B, H, Tq]
-                                const int heads, const int q_len, const int kv_len,
-                                const int q_off, const int q_ts, const int q_bs, const int k_off,
-                                const int k_ts, const int k_bs, const int v_off, const int v_ts,
-                                const int v_bs, const int o_off, const int o_ts, const int o_bs,
-                                const int has_mask, const float scale) {
+__kernel void attention_forward(__global const float* restrict q,
+                                const uint q_off, // [B, Tq, *] (layout above)
+                                __global const float* restrict k, const uint k_off, // [B, Tk, *]
+                                __global const float* restrict v, const uint v_off, // [B, Tk, *]
+                                __global const int* restrict key_mask,
+                                const uint key_mask_off, // [B, Tk] if has_mask
+                                __global float* restrict out, const uint out_off, // [B, Tq, *]
+                                __global float* restrict lse, const uint lse_off, // [B, H, Tq]
+                                const int heads, const int q_len, const int kv_len, const int q_at,
+                                const int q_ts, const int q_bs, const int k_at, const int k_ts,
+                                const int k_bs, const int v_at, const int v_ts, const int v_bs,
+                                const int o_at, const int o_ts, const int o_bs, const int has_mask,
+                                const float scale) {
+    q += q_off;
+    k += k_off;
+    v += v_off;
+    key_mask += key_mask_off;
+    out += out_off;
+    lse += lse_off;
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
     const int i0 = get_global_id(0) * (ATT_ROWS * ATT_ROW_VECS);
     const float scale2 = scale * ATT_LOG2E;
-    __global const float* qp = q + q_off + b * q_bs + h * D;
-    __global const float* kp = k + k_off + b * k_bs + h * D;
-    __global const float* vp = v + v_off + b * v_bs + h * D;
+    __global const float* qp = q + q_at + b * q_bs + h * D;
+    __global const float* kp = k + k_at + b * k_bs + h * D;
+    __global const float* vp = v + v_at + b * v_bs + h * D;
 #if ATT_LOCAL
     __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
 #endif
@@ -183,8 +191,8 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
         ATT_UNROLL
         for (int jj = 0; jj < ATT_KEYS; ++jj)
             ATT_UNROLL
-            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
-                s[jj][rv] = (qvec)(0.f);
+        for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+            s[jj][rv] = (qvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
             qvec qd[ATT_ROW_VECS];
@@ -246,11 +254,10 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
         const int r0 = i0 + rv * ATT_ROWS;
         if (r0 < q_len) {
             const qvec inv = select((qvec)(1.f) / l[rv], (qvec)(0.f), l[rv] == (qvec)(0.f));
-            ATT_SCATTER(QSTORE, ATT_ROWS, acc[rv], out + o_off + b * o_bs + h * D, r0, q_len,
-                        o_ts, inv);
+            ATT_SCATTER(QSTORE, ATT_ROWS, acc[rv], out + o_at + b * o_bs + h * D, r0, q_len, o_ts,
+                        inv);
             float lse_rows[ATT_ROWS];
-            QSTORE(select((m[rv] + log2(l[rv])) * ATT_LN2, (qvec)(-INFINITY),
-                          l[rv] == (qvec)(0.f)),
+            QSTORE(select((m[rv] + log2(l[rv])) * ATT_LN2, (qvec)(-INFINITY), l[rv] == (qvec)(0.f)),
                    lse_rows);
             ATT_UNROLL
             for (int r = 0; r < ATT_ROWS; ++r)
@@ -262,16 +269,20 @@ __kernel void attention_forward(__global const float* restrict q, // [B, Tq, *] 
 
 // Backward pre-pass: delta[b, h, i] = sum_d dO[b, i, h, d] * O[b, i, h, d].
 // Global size: (q_len rounded up to the local size, batch * heads).
-__kernel void attention_backward_delta(__global const float* restrict out,   // [B, Tq, *]
-                                       __global const float* restrict d_out, // [B, Tq, *]
-                                       __global float* restrict delta,       // [B, H, Tq]
-                                       const int heads, const int q_len, const int o_off,
-                                       const int o_ts, const int o_bs) {
+__kernel void
+attention_backward_delta(__global const float* restrict out, const uint out_off,     // [B, Tq, *]
+                         __global const float* restrict d_out, const uint d_out_off, // [B, Tq, *]
+                         __global float* restrict delta, const uint delta_off,       // [B, H, Tq]
+                         const int heads, const int q_len, const int o_at, const int o_ts,
+                         const int o_bs) {
+    out += out_off;
+    d_out += d_out_off;
+    delta += delta_off;
     const int i = get_global_id(0), bh = get_global_id(1);
     if (i >= q_len)
         return;
     const int b = bh / heads, h = bh - b * heads;
-    const int base = o_off + b * o_bs + i * o_ts + h * D;
+    const int base = o_at + b * o_bs + i * o_ts + h * D;
     float sum = 0.f;
     for (int d = 0; d < D; ++d)
         sum = fma(out[base + d], d_out[base + d], sum);
@@ -280,28 +291,35 @@ __kernel void attention_backward_delta(__global const float* restrict out,   // 
 
 // Backward for queries: dQ_i = scale * sum_j P_ij (dP_ij - delta_i) K_j with dP_ij = dO_i . V_j
 // and P recomputed from lse. Assigns d_q (layout of q). Global size as the forward.
-__kernel void attention_backward_dq(__global const float* restrict q,      // [B, Tq, *]
-                                    __global const float* restrict k,      // [B, Tk, *]
-                                    __global const float* restrict v,      // [B, Tk, *]
-                                    __global const int* restrict key_mask, // [B, Tk] if has_mask
-                                    __global const float* restrict d_out,  // [B, Tq, *] (o layout)
-                                    __global const float* restrict lse,    // [B, H, Tq]
-                                    __global const float* restrict delta,  // [B, H, Tq]
-                                    __global float* restrict d_q,          // [B, Tq, *] (q layout)
-                                    const int heads, const int q_len, const int kv_len,
-                                    const int q_off, const int q_ts, const int q_bs,
-                                    const int k_off, const int k_ts, const int k_bs,
-                                    const int v_off, const int v_ts, const int v_bs,
-                                    const int o_off, const int o_ts, const int o_bs,
-                                    const int has_mask, const float scale) {
+__kernel void attention_backward_dq(
+    __global const float* restrict q, const uint q_off,             // [B, Tq, *]
+    __global const float* restrict k, const uint k_off,             // [B, Tk, *]
+    __global const float* restrict v, const uint v_off,             // [B, Tk, *]
+    __global const int* restrict key_mask, const uint key_mask_off, // [B, Tk] if has_mask
+    __global const float* restrict d_out, const uint d_out_off,     // [B, Tq, *] (o layout)
+    __global const float* restrict lse, const uint lse_off,         // [B, H, Tq]
+    __global const float* restrict delta, const uint delta_off,     // [B, H, Tq]
+    __global float* restrict d_q, const uint d_q_off,               // [B, Tq, *] (q layout)
+    const int heads, const int q_len, const int kv_len, const int q_at, const int q_ts,
+    const int q_bs, const int k_at, const int k_ts, const int k_bs, const int v_at, const int v_ts,
+    const int v_bs, const int o_at, const int o_ts, const int o_bs, const int has_mask,
+    const float scale) {
+    q += q_off;
+    k += k_off;
+    v += v_off;
+    key_mask += key_mask_off;
+    d_out += d_out_off;
+    lse += lse_off;
+    delta += delta_off;
+    d_q += d_q_off;
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
     const int i0 = get_global_id(0) * (ATT_ROWS * ATT_ROW_VECS);
     const float scale2 = scale * ATT_LOG2E;
-    __global const float* qp = q + q_off + b * q_bs + h * D;
-    __global const float* kp = k + k_off + b * k_bs + h * D;
-    __global const float* vp = v + v_off + b * v_bs + h * D;
-    __global const float* dop = d_out + o_off + b * o_bs + h * D;
+    __global const float* qp = q + q_at + b * q_bs + h * D;
+    __global const float* kp = k + k_at + b * k_bs + h * D;
+    __global const float* vp = v + v_at + b * v_bs + h * D;
+    __global const float* dop = d_out + o_at + b * o_bs + h * D;
 #if ATT_LOCAL
     __local float k_tile[ATT_KEYS][D], v_tile[ATT_KEYS][D];
 #endif
@@ -359,8 +377,8 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
         ATT_UNROLL
         for (int jj = 0; jj < ATT_KEYS; ++jj)
             ATT_UNROLL
-            for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
-                p[jj][rv] = dp[jj][rv] = (qvec)(0.f);
+        for (int rv = 0; rv < ATT_ROW_VECS; ++rv)
+            p[jj][rv] = dp[jj][rv] = (qvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
             qvec qd[ATT_ROW_VECS];
@@ -394,10 +412,10 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
         ATT_UNROLL
         for (int jj = 0; jj < ATT_KEYS; ++jj)
             ATT_UNROLL
-            for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
-                const qvec e = kept[jj] ? exp2(p[jj][rv] * scale2 - lse2[rv]) : (qvec)(0.f);
-                p[jj][rv] = e * (dp[jj][rv] - dlt[rv]); // now dS (without the scale)
-            }
+        for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
+            const qvec e = kept[jj] ? exp2(p[jj][rv] * scale2 - lse2[rv]) : (qvec)(0.f);
+            p[jj][rv] = e * (dp[jj][rv] - dlt[rv]); // now dS (without the scale)
+        }
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
             qvec a[ATT_ROW_VECS];
@@ -423,7 +441,7 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
     for (int rv = 0; rv < ATT_ROW_VECS; ++rv) {
         const int r0 = i0 + rv * ATT_ROWS;
         if (r0 < q_len)
-            ATT_SCATTER(QSTORE, ATT_ROWS, dq[rv], d_q + q_off + b * q_bs + h * D, r0, q_len, q_ts,
+            ATT_SCATTER(QSTORE, ATT_ROWS, dq[rv], d_q + q_at + b * q_bs + h * D, r0, q_len, q_ts,
                         scale);
     }
 }
@@ -432,29 +450,37 @@ __kernel void attention_backward_dq(__global const float* restrict q,      // [B
 // dS_ij = P_ij (dO_i . V_j - delta_i). Assigns d_k (layout of k) and d_v (layout of v); masked
 // keys get zero gradients. Global size: (ceil(kv_len / (ATT_KROWS * ATT_KEY_VECS)) rounded up
 // to ATT_WG, B * H).
-__kernel void attention_backward_dkv(__global const float* restrict q,      // [B, Tq, *]
-                                     __global const float* restrict k,      // [B, Tk, *]
-                                     __global const float* restrict v,      // [B, Tk, *]
-                                     __global const int* restrict key_mask, // [B, Tk] if has_mask
-                                     __global const float* restrict d_out,  // [B, Tq, *] (o)
-                                     __global const float* restrict lse,    // [B, H, Tq]
-                                     __global const float* restrict delta,  // [B, H, Tq]
-                                     __global float* restrict d_k,          // [B, Tk, *] (k)
-                                     __global float* restrict d_v,          // [B, Tk, *] (v)
-                                     const int heads, const int q_len, const int kv_len,
-                                     const int q_off, const int q_ts, const int q_bs,
-                                     const int k_off, const int k_ts, const int k_bs,
-                                     const int v_off, const int v_ts, const int v_bs,
-                                     const int o_off, const int o_ts, const int o_bs,
-                                     const int has_mask, const float scale) {
+__kernel void attention_backward_dkv(
+    __global const float* restrict q, const uint q_off,             // [B, Tq, *]
+    __global const float* restrict k, const uint k_off,             // [B, Tk, *]
+    __global const float* restrict v, const uint v_off,             // [B, Tk, *]
+    __global const int* restrict key_mask, const uint key_mask_off, // [B, Tk] if has_mask
+    __global const float* restrict d_out, const uint d_out_off,     // [B, Tq, *] (o)
+    __global const float* restrict lse, const uint lse_off,         // [B, H, Tq]
+    __global const float* restrict delta, const uint delta_off,     // [B, H, Tq]
+    __global float* restrict d_k, const uint d_k_off,               // [B, Tk, *] (k)
+    __global float* restrict d_v, const uint d_v_off,               // [B, Tk, *] (v)
+    const int heads, const int q_len, const int kv_len, const int q_at, const int q_ts,
+    const int q_bs, const int k_at, const int k_ts, const int k_bs, const int v_at, const int v_ts,
+    const int v_bs, const int o_at, const int o_ts, const int o_bs, const int has_mask,
+    const float scale) {
+    q += q_off;
+    k += k_off;
+    v += v_off;
+    key_mask += key_mask_off;
+    d_out += d_out_off;
+    lse += lse_off;
+    delta += delta_off;
+    d_k += d_k_off;
+    d_v += d_v_off;
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
     const int j0 = get_global_id(0) * (ATT_KROWS * ATT_KEY_VECS);
     const float scale2 = scale * ATT_LOG2E;
-    __global const float* qp = q + q_off + b * q_bs + h * D;
-    __global const float* kp = k + k_off + b * k_bs + h * D;
-    __global const float* vp = v + v_off + b * v_bs + h * D;
-    __global const float* dop = d_out + o_off + b * o_bs + h * D;
+    __global const float* qp = q + q_at + b * q_bs + h * D;
+    __global const float* kp = k + k_at + b * k_bs + h * D;
+    __global const float* vp = v + v_at + b * v_bs + h * D;
+    __global const float* dop = d_out + o_at + b * o_bs + h * D;
     __global const float* lsep = lse + bh * q_len;
     __global const float* dltp = delta + bh * q_len;
 #if ATT_LOCAL
@@ -462,8 +488,7 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
     __local float lse_tile[ATT_QUERIES], dlt_tile[ATT_QUERIES];
 #endif
 
-    kvec k_rows[ATT_KEY_VECS][D], v_rows[ATT_KEY_VECS][D], dk[ATT_KEY_VECS][D],
-        dv[ATT_KEY_VECS][D];
+    kvec k_rows[ATT_KEY_VECS][D], v_rows[ATT_KEY_VECS][D], dk[ATT_KEY_VECS][D], dv[ATT_KEY_VECS][D];
     kivec kept[ATT_KEY_VECS];
     ATT_UNROLL
     for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
@@ -517,8 +542,8 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
         ATT_UNROLL
         for (int ii = 0; ii < ATT_QUERIES; ++ii)
             ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                p[ii][kv] = dp[ii][kv] = (kvec)(0.f);
+        for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+            p[ii][kv] = dp[ii][kv] = (kvec)(0.f);
         ATT_UNROLL_D
         for (int d = 0; d < D; ++d) {
             kvec kd[ATT_KEY_VECS];
@@ -601,10 +626,10 @@ __kernel void attention_backward_dkv(__global const float* restrict q,      // [
     for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
         const int r0 = j0 + kv * ATT_KROWS;
         if (r0 < kv_len) {
-            ATT_SCATTER(KSTORE, ATT_KROWS, dk[kv], d_k + k_off + b * k_bs + h * D, r0, kv_len,
-                        k_ts, scale);
-            ATT_SCATTER(KSTORE, ATT_KROWS, dv[kv], d_v + v_off + b * v_bs + h * D, r0, kv_len,
-                        v_ts, 1.f);
+            ATT_SCATTER(KSTORE, ATT_KROWS, dk[kv], d_k + k_at + b * k_bs + h * D, r0, kv_len, k_ts,
+                        scale);
+            ATT_SCATTER(KSTORE, ATT_KROWS, dv[kv], d_v + v_at + b * v_bs + h * D, r0, kv_len, v_ts,
+                        1.f);
         }
     }
 }

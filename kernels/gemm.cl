@@ -80,7 +80,8 @@ VECF gemm_gelu_v(const VECF x) {
 
 // One work-item copies one panel row (W contiguous source floats): global (panels, Kp, batch).
 void gemm_pack_pc(__global const float* restrict src, __global float* restrict dst, const int W,
-                  const int P, const int K, const int Kp, const int sk, const int src_batch_stride) {
+                  const int P, const int K, const int Kp, const int sk,
+                  const int src_batch_stride) {
     const int panel = get_global_id(0), k = get_global_id(1), b = get_global_id(2);
     const int panels = (P + W - 1) / W;
     if (panel >= panels || k >= Kp)
@@ -105,7 +106,8 @@ void gemm_pack_pc(__global const float* restrict src, __global float* restrict d
 // read neighbouring k, so loads coalesce (GPUs) or vectorise across work-items (PoCL):
 // global (Kp, panels, batch).
 void gemm_pack_kc(__global const float* restrict src, __global float* restrict dst, const int W,
-                  const int P, const int K, const int Kp, const int sp, const int src_batch_stride) {
+                  const int P, const int K, const int Kp, const int sp,
+                  const int src_batch_stride) {
     const int k = get_global_id(0), panel = get_global_id(1), b = get_global_id(2);
     const int panels = (P + W - 1) / W;
     if (panel >= panels || k >= Kp)
@@ -155,50 +157,69 @@ void gemm_pack_kc16(__global const float* restrict src, __global float* restrict
     } else {
         for (int kk = 0; kk < 16 && k0 + kk < Kp; ++kk)
             for (int j = 0; j < 16; ++j)
-                d[(long)kk * W + j] =
-                    (k0 + kk < K && p0 + j < P) ? s[(long)j * sp + kk] : 0.0f;
+                d[(long)kk * W + j] = (k0 + kk < K && p0 + j < P) ? s[(long)j * sp + kk] : 0.0f;
     }
 }
 
-__kernel void gemm_pack_a_pc(__global const float* restrict src, // A[b] stored [K][lda] (trans_a)
-                             __global float* restrict dst,       // [batch][panels][Kp][PANEL_A]
+__kernel void gemm_pack_a_pc(__global const float* restrict src,
+                             const uint src_off, // A[b] stored [K][lda] (trans_a)
+                             __global float* restrict dst,
+                             const uint dst_off, // [batch][panels][Kp][PANEL_A]
                              const int M, const int K, const int Kp, const int lda,
                              const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_pc(src, dst, GEMM_PANEL_A, M, K, Kp, lda, src_batch_stride);
 }
 
-__kernel void gemm_pack_a_kc(__global const float* restrict src, // A[b] stored [M][lda]
-                             __global float* restrict dst,       // [batch][panels][Kp][PANEL_A]
-                             const int M, const int K, const int Kp, const int lda,
-                             const int src_batch_stride) {
+__kernel void
+gemm_pack_a_kc(__global const float* restrict src, const uint src_off, // A[b] stored [M][lda]
+               __global float* restrict dst, const uint dst_off, // [batch][panels][Kp][PANEL_A]
+               const int M, const int K, const int Kp, const int lda, const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_kc(src, dst, GEMM_PANEL_A, M, K, Kp, lda, src_batch_stride);
 }
 
-__kernel void gemm_pack_a_kc16(__global const float* restrict src, // A[b] stored [M][lda]
-                               __global float* restrict dst, // [batch][panels][Kp][PANEL_A]
+__kernel void gemm_pack_a_kc16(__global const float* restrict src,
+                               const uint src_off, // A[b] stored [M][lda]
+                               __global float* restrict dst,
+                               const uint dst_off, // [batch][panels][Kp][PANEL_A]
                                const int M, const int K, const int Kp, const int lda,
                                const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_kc16(src, dst, GEMM_PANEL_A, M, K, Kp, lda, src_batch_stride);
 }
 
-__kernel void gemm_pack_b_pc(__global const float* restrict src, // B[b] stored [K][ldb]
-                             __global float* restrict dst,       // [batch][panels][Kp][PANEL_B]
-                             const int N, const int K, const int Kp, const int ldb,
-                             const int src_batch_stride) {
+__kernel void
+gemm_pack_b_pc(__global const float* restrict src, const uint src_off, // B[b] stored [K][ldb]
+               __global float* restrict dst, const uint dst_off, // [batch][panels][Kp][PANEL_B]
+               const int N, const int K, const int Kp, const int ldb, const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_pc(src, dst, GEMM_PANEL_B, N, K, Kp, ldb, src_batch_stride);
 }
 
-__kernel void gemm_pack_b_kc(__global const float* restrict src, // B[b] stored [N][ldb] (trans_b)
-                             __global float* restrict dst,       // [batch][panels][Kp][PANEL_B]
+__kernel void gemm_pack_b_kc(__global const float* restrict src,
+                             const uint src_off, // B[b] stored [N][ldb] (trans_b)
+                             __global float* restrict dst,
+                             const uint dst_off, // [batch][panels][Kp][PANEL_B]
                              const int N, const int K, const int Kp, const int ldb,
                              const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_kc(src, dst, GEMM_PANEL_B, N, K, Kp, ldb, src_batch_stride);
 }
 
-__kernel void gemm_pack_b_kc16(__global const float* restrict src, // B[b] stored [N][ldb]
-                               __global float* restrict dst, // [batch][panels][Kp][PANEL_B]
+__kernel void gemm_pack_b_kc16(__global const float* restrict src,
+                               const uint src_off, // B[b] stored [N][ldb]
+                               __global float* restrict dst,
+                               const uint dst_off, // [batch][panels][Kp][PANEL_B]
                                const int N, const int K, const int Kp, const int ldb,
                                const int src_batch_stride) {
+    src += src_off;
+    dst += dst_off;
     gemm_pack_kc16(src, dst, GEMM_PANEL_B, N, K, Kp, ldb, src_batch_stride);
 }
 
@@ -342,16 +363,24 @@ void gemm_tile_of(const int t, const int tiles_m, const int tiles_n, const int g
 }
 
 #define GEMM_REG_ARGS                                                                              \
-    __global const float *restrict A, __global const float *restrict Bp, __global float *C,        \
-        __global const float *restrict bias, __global float *pre, const int M, const int N,        \
-        const int K, const int lda, const int ldc, const int a_stride, const int b_stride,         \
-        const int c_stride, const float alpha, const float beta, const int flags,              \
-        const int group_m
+    __global const float *restrict A, const uint A_off, __global const float *restrict Bp,         \
+        const uint Bp_off, __global float *C, const uint C_off,                                    \
+        __global const float *restrict bias, const uint bias_off, __global float *pre,             \
+        const uint pre_off, const int M, const int N, const int K, const int lda, const int ldc,   \
+        const int a_stride, const int b_stride, const int c_stride, const float alpha,             \
+        const float beta, const int flags, const int group_m
+#define GEMM_REG_VIEWS                                                                             \
+    A += A_off;                                                                                    \
+    Bp += Bp_off;                                                                                  \
+    C += C_off;                                                                                    \
+    bias += bias_off;                                                                              \
+    pre += pre_off
 
 // A[b] row-major [M][lda] read in place (a_stride: elements between batch items, 0 = shared).
 // Bp: [batch_b][N/NR panels][K][NR] (b_stride elements per item, 0 = shared); C, pre: [M][ldc]
 // per item at c_stride; bias: [N].
 __kernel void gemm_reg_direct(GEMM_REG_ARGS) {
+    GEMM_REG_VIEWS;
     const int tiles_m = (M + GEMM_MR - 1) / GEMM_MR, tiles_n = (N + GEMM_NR - 1) / GEMM_NR;
     const int t = get_global_id(0);
     if (t >= tiles_m * tiles_n)
@@ -364,6 +393,7 @@ __kernel void gemm_reg_direct(GEMM_REG_ARGS) {
 
 // The same with A packed: [batch_a][M/MR panels][K][MR] (lda unused).
 __kernel void gemm_reg_packed(GEMM_REG_ARGS) {
+    GEMM_REG_VIEWS;
     const int tiles_m = (M + GEMM_MR - 1) / GEMM_MR, tiles_n = (N + GEMM_NR - 1) / GEMM_NR;
     const int t = get_global_id(0);
     if (t >= tiles_m * tiles_n)
@@ -384,13 +414,18 @@ __kernel void gemm_reg_packed(GEMM_REG_ARGS) {
 #define GEMM_NWI (GEMM_NWG / GEMM_NDIMC)
 
 __kernel __attribute__((reqd_work_group_size(GEMM_NDIMC, GEMM_MDIMC, 1))) void
-gemm_tiled(__global const float* restrict Ap, __global const float* restrict Bp,
-           __global float* C,                   // [batch][M][ldc] at c_stride
-           __global const float* restrict bias, // [N]
-           __global float* pre,                 // like C
+gemm_tiled(__global const float* restrict Ap, const uint Ap_off, __global const float* restrict Bp,
+           const uint Bp_off, __global float* C, const uint C_off,   // [batch][M][ldc] at c_stride
+           __global const float* restrict bias, const uint bias_off, // [N]
+           __global float* pre, const uint pre_off,                  // like C
            const int M, const int N, const int Kp, const int ldc, const int a_stride,
            const int b_stride, const int c_stride, const float alpha, const float beta,
            const int flags) {
+    Ap += Ap_off;
+    Bp += Bp_off;
+    C += C_off;
+    bias += bias_off;
+    pre += pre_off;
     __local float as[GEMM_KWG * GEMM_MWG];
     __local float bs[GEMM_KWG * GEMM_NWG];
     const int tn = get_local_id(0), tm = get_local_id(1);

@@ -64,13 +64,19 @@ float group_sum(float v, __local float* red) {
 
 // out = (x - mean) * rstd * gamma + beta per row; out may alias x (every element is read by the
 // work-item that writes it, after the row's statistics are complete).
-__kernel void layernorm_forward(__global float* out,                 // [R, C]
-                                __global float* restrict mean,       // [R]
-                                __global float* restrict rstd,       // [R]
-                                __global const float* x,             // [R, C]
-                                __global const float* restrict gamma, // [C]
-                                __global const float* restrict beta,  // [C]
+__kernel void layernorm_forward(__global float* out, const uint out_off,            // [R, C]
+                                __global float* restrict mean, const uint mean_off, // [R]
+                                __global float* restrict rstd, const uint rstd_off, // [R]
+                                __global const float* x, const uint x_off,          // [R, C]
+                                __global const float* restrict gamma, const uint gamma_off, // [C]
+                                __global const float* restrict beta, const uint beta_off,   // [C]
                                 const int R, const int C, const float eps) {
+    out += out_off;
+    mean += mean_off;
+    rstd += rstd_off;
+    x += x_off;
+    gamma += gamma_off;
+    beta += beta_off;
 #if LN_LOCAL > 1
     __local float red[LN_LOCAL];
 #endif
@@ -123,14 +129,22 @@ __kernel void layernorm_forward(__global float* out,                 // [R, C]
 // Work-group b handles rows [b * rows_per_block, (b + 1) * rows_per_block) in order and writes the
 // block's sums of dy * xhat and dy into partial; layernorm_param_grads adds them up. dx may alias
 // dy.
-__kernel void layernorm_backward(__global float* dx,                   // [R, C] assigned
-                                 __global float* restrict partial,     // [2, nblocks, C]
-                                 __global const float* dy,             // [R, C]
-                                 __global const float* restrict x,     // [R, C]
-                                 __global const float* restrict mean,  // [R]
-                                 __global const float* restrict rstd,  // [R]
-                                 __global const float* restrict gamma, // [C]
+__kernel void layernorm_backward(__global float* dx, const uint dx_off, // [R, C] assigned
+                                 __global float* restrict partial,
+                                 const uint partial_off,                      // [2, nblocks, C]
+                                 __global const float* dy, const uint dy_off, // [R, C]
+                                 __global const float* restrict x, const uint x_off,       // [R, C]
+                                 __global const float* restrict mean, const uint mean_off, // [R]
+                                 __global const float* restrict rstd, const uint rstd_off, // [R]
+                                 __global const float* restrict gamma, const uint gamma_off, // [C]
                                  const int R, const int C, const int rows_per_block) {
+    dx += dx_off;
+    partial += partial_off;
+    dy += dy_off;
+    x += x_off;
+    mean += mean_off;
+    rstd += rstd_off;
+    gamma += gamma_off;
 #if LN_LOCAL > 1
     __local float red[LN_LOCAL];
 #endif
@@ -195,10 +209,16 @@ __kernel void layernorm_backward(__global float* dx,                   // [R, C]
 // (x, y) of a (LN_PG_LX, LN_PG_LY) group owns LN_VEC columns and adds blocks y, y + LN_PG_LY, ...
 // in order; the LN_PG_LY slices are then added in order 0, 1, ... (GPUs need the slices: a few
 // hundred blocks summed by one thread each would serialise on memory latency).
-__kernel void layernorm_param_grads(__global float* restrict dgamma,        // [C] accumulated
-                                    __global float* restrict dbeta,         // [C] accumulated
-                                    __global const float* restrict partial, // [2, nblocks, C]
+__kernel void layernorm_param_grads(__global float* restrict dgamma,
+                                    const uint dgamma_off, // [C] accumulated
+                                    __global float* restrict dbeta,
+                                    const uint dbeta_off, // [C] accumulated
+                                    __global const float* restrict partial,
+                                    const uint partial_off, // [2, nblocks, C]
                                     const int nblocks, const int C) {
+    dgamma += dgamma_off;
+    dbeta += dbeta_off;
+    partial += partial_off;
 #if LN_PG_LY > 1
     __local floatv red_g[LN_PG_LY][LN_PG_LX], red_b[LN_PG_LY][LN_PG_LX];
 #endif

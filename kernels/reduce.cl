@@ -47,9 +47,11 @@ typedef RD_CAT(float, RD_VEC) floatv;
 // r = ly, ly + CS_LY, ... in order; the CS_LY row slices of a work-group are then added in order
 // 0, 1, ... Range: (ceil(C / (RD_VEC * CS_UNROLL)), CS_LY), local (CS_LX, CS_LY).
 #define CS_WIDTH (RD_VEC * CS_UNROLL)
-__kernel void column_sum(__global float* out,               // [C] accumulated
-                         __global const float* restrict in, // [R, C]
+__kernel void column_sum(__global float* out, const uint out_off,              // [C] accumulated
+                         __global const float* restrict in, const uint in_off, // [R, C]
                          const int R, const int C) {
+    out += out_off;
+    in += in_off;
 #if CS_LY > 1
     __local floatv red[CS_LY][CS_LX][CS_UNROLL];
 #endif
@@ -142,9 +144,11 @@ float group_sum(float v, __local float* red) {
 
 // Stage 1: partial[g] = sum (or sum of squares) of in[g * chunk, min(n, (g + 1) * chunk)).
 // One work-group per chunk; chunk is a multiple of RD_VEC so vector loads stay in one chunk.
-__kernel void flat_partials(__global float* restrict partial, // [groups]
-                            __global const float* restrict in, // [n]
+__kernel void flat_partials(__global float* restrict partial, const uint partial_off, // [groups]
+                            __global const float* restrict in, const uint in_off,     // [n]
                             const int n, const int chunk, const int groups, const int squares) {
+    partial += partial_off;
+    in += in_off;
 #if RD_LOCAL > 1
     __local float red[RD_LOCAL];
 #endif
@@ -164,9 +168,12 @@ __kernel void flat_partials(__global float* restrict partial, // [groups]
 // Stage 2, one work-group of RD_LOCAL work-items: work-item t adds partials t, t + RD_LOCAL, ...
 // in order, then the fixed tree adds those; out[0] = alpha * total (+ out[0] when accumulate).
 // (One work-item adding a few hundred partials alone would wait on each load in turn on a GPU.)
-__kernel void flat_finish(__global float* restrict out,           // [1]
-                          __global const float* restrict partial, // [groups]
+__kernel void flat_finish(__global float* restrict out, const uint out_off, // [1]
+                          __global const float* restrict partial,
+                          const uint partial_off, // [groups]
                           const int groups, const float alpha, const int accumulate) {
+    out += out_off;
+    partial += partial_off;
 #if RD_LOCAL > 1
     __local float red[RD_LOCAL];
 #endif
@@ -184,9 +191,12 @@ __kernel void flat_finish(__global float* restrict out,           // [1]
 // factor[0] = min(1, max_norm / (sqrt(sumsq[0]) + 1e-6)): the gradient-clipping factor that AdamW
 // multiplies into the gradient, computed where the sum of squares already is. A NaN norm gives a
 // NaN factor (not 1), so a broken step shows up in the parameters instead of being hidden.
-__kernel void clip_factor(__global float* restrict factor,      // [1]
-                          __global const float* restrict sumsq, // [1] sum of squared gradients
+__kernel void clip_factor(__global float* restrict factor, const uint factor_off, // [1]
+                          __global const float* restrict sumsq,
+                          const uint sumsq_off, // [1] sum of squared gradients
                           const float max_norm) {
+    factor += factor_off;
+    sumsq += sumsq_off;
     if (get_global_id(0) != 0)
         return;
     const float ratio = max_norm / (sqrt(sumsq[0]) + 1e-6f);

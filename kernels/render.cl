@@ -147,17 +147,23 @@ float3 scene_albedo(__constant const float* scene, const int part, const float3 
 // Sphere tracing clipped to the sphere |x| <= bound: march t += d(x) from where the ray enters
 // it until d < hit_eps (hit), t leaves the sphere or max_steps pass (miss). Normals are the
 // normalised tetrahedral differences of d with step normal_eps.
-__kernel void render_sdf(__global float* restrict rgb,        // [N, H, W, 3]
-                         __global float* restrict mask,       // [N, H, W]
-                         __global float* restrict depth,      // [N, H, W]
-                         __global float* restrict normal,     // [N, H, W, 3]
-                         __global const float* restrict cams, // [N, 16]
-                         __constant const float* scene,       // flat CSG layout
+__kernel void render_sdf(__global float* restrict rgb, const uint rgb_off,         // [N, H, W, 3]
+                         __global float* restrict mask, const uint mask_off,       // [N, H, W]
+                         __global float* restrict depth, const uint depth_off,     // [N, H, W]
+                         __global float* restrict normal, const uint normal_off,   // [N, H, W, 3]
+                         __global const float* restrict cams, const uint cams_off, // [N, 16]
+                         __constant const float* scene, const uint scene_off, // flat CSG layout
                          const int parts, const int W, const int H, const int N,
                          const int max_steps, const float hit_eps, const float normal_eps,
                          const float bound, const float lx, const float ly, const float lz,
                          const float ambient, const float diffuse, const float bg_r,
                          const float bg_g, const float bg_b) {
+    rgb += rgb_off;
+    mask += mask_off;
+    depth += depth_off;
+    normal += normal_off;
+    cams += cams_off;
+    scene += scene_off;
     const int g = get_global_id(0);
     if (g >= W * H * N)
         return;
@@ -218,19 +224,29 @@ float box_entry(__global const float* box, const float3 o, const float3 inv, con
     return t0 <= t1 ? t0 : INFINITY;
 }
 
-__kernel void render_mesh(__global float* restrict rgb,            // [N, H, W, 3]
-                          __global float* restrict mask,           // [N, H, W]
-                          __global float* restrict depth,          // [N, H, W]
-                          __global float* restrict normal,         // [N, H, W, 3]
-                          __global const float* restrict cams,     // [N, 16]
-                          __global const float* restrict boxes,    // [nodes, 8]
-                          __global const int* restrict refs,       // [nodes, 2]
-                          __global const float* restrict tris,     // [slots, 12]
-                          __global const float* restrict vnormals, // [slots, 12]
+__kernel void render_mesh(__global float* restrict rgb, const uint rgb_off,         // [N, H, W, 3]
+                          __global float* restrict mask, const uint mask_off,       // [N, H, W]
+                          __global float* restrict depth, const uint depth_off,     // [N, H, W]
+                          __global float* restrict normal, const uint normal_off,   // [N, H, W, 3]
+                          __global const float* restrict cams, const uint cams_off, // [N, 16]
+                          __global const float* restrict boxes, const uint boxes_off, // [nodes, 8]
+                          __global const int* restrict refs, const uint refs_off,     // [nodes, 2]
+                          __global const float* restrict tris, const uint tris_off,   // [slots, 12]
+                          __global const float* restrict vnormals,
+                          const uint vnormals_off, // [slots, 12]
                           const int W, const int H, const int N, const int smooth,
                           const float alb_r, const float alb_g, const float alb_b, const float lx,
                           const float ly, const float lz, const float ambient, const float diffuse,
                           const float bg_r, const float bg_g, const float bg_b) {
+    rgb += rgb_off;
+    mask += mask_off;
+    depth += depth_off;
+    normal += normal_off;
+    cams += cams_off;
+    boxes += boxes_off;
+    refs += refs_off;
+    tris += tris_off;
+    vnormals += vnormals_off;
     const int g = get_global_id(0);
     if (g >= W * H * N)
         return;

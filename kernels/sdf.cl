@@ -371,13 +371,20 @@ SDF_INLINE void eval_points(__global const float* planes, PARAM_AS const float* 
 #endif
 
 // sdf[i] = F(points[i]); features[i] = lookup(points[i]) when write_features.
-__kernel void sdf_forward(__global const float* restrict planes, // [3, R, R, C]
-                          __global const float* restrict params, // [NPARAMS]
-                          __global const float* restrict points, // [P, 3]
-                          __global float* restrict sdf,          // [P]
-                          __global float* restrict features,     // [P, Cf] (unused unless asked)
+__kernel void sdf_forward(__global const float* restrict planes,
+                          const uint planes_off, // [3, R, R, C]
+                          __global const float* restrict params, const uint params_off, // [NPARAMS]
+                          __global const float* restrict points, const uint points_off, // [P, 3]
+                          __global float* restrict sdf, const uint sdf_off,             // [P]
+                          __global float* restrict features,
+                          const uint features_off, // [P, Cf] (unused unless asked)
                           const int P, const int R, const float scale, const float offset,
                           const float beta, const int write_features) {
+    planes += planes_off;
+    params += params_off;
+    points += points_off;
+    sdf += sdf_off;
+    features += features_off;
     SDF_STAGE_PARAMS(params);
     const int base = (int)get_global_id(0) * SDF_PB;
     if (base >= P)
@@ -405,12 +412,15 @@ __kernel void sdf_forward(__global const float* restrict planes, // [3, R, R, C]
 
 // grid[i] = F(lattice point i) for i in [first, first + count): lattice G^3 over [-B, B]^3, x
 // fastest, then y, then z; coordinate -B + i * step with step = 2B / (G - 1), rounded once (fma).
-__kernel void sdf_grid(__global const float* restrict planes, // [3, R, R, C]
-                       __global const float* restrict params, // [NPARAMS]
-                       __global float* restrict grid,         // [G, G, G]
+__kernel void sdf_grid(__global const float* restrict planes, const uint planes_off, // [3, R, R, C]
+                       __global const float* restrict params, const uint params_off, // [NPARAMS]
+                       __global float* restrict grid, const uint grid_off,           // [G, G, G]
                        const int G, const int first, const int count, const int R,
                        const float scale, const float offset, const float bound, const float step,
                        const float beta) {
+    planes += planes_off;
+    params += params_off;
+    grid += grid_off;
     SDF_STAGE_PARAMS(params);
     const int base = (int)get_global_id(0) * SDF_PB;
     if (base >= count)
@@ -432,8 +442,11 @@ __kernel void sdf_grid(__global const float* restrict planes, // [3, R, R, C]
 
 // The backward pass's copy of the hidden weights, transposed so that back-propagation through a
 // layer reads contiguous vectors: WT0 [H, KPAD] (zero columns past Cf), WTl [H, H] for l >= 1.
-__kernel void sdf_transpose_weights(__global const float* restrict params, // [NPARAMS]
-                                    __global float* restrict wt) {         // [WT_OFF(L)]
+__kernel void sdf_transpose_weights(__global const float* restrict params,
+                                    const uint params_off,                            // [NPARAMS]
+                                    __global float* restrict wt, const uint wt_off) { // [WT_OFF(L)]
+    params += params_off;
+    wt += wt_off;
     const int i = get_global_id(0);
     if (i >= SDF_WT_OFF(SDF_L))
         return;
@@ -453,18 +466,27 @@ __kernel void sdf_transpose_weights(__global const float* restrict params, // [N
 // Al [np, H] (l = 1..L), and the pre-activation gradients DZl [np, H] (l = 0..L-1); writes the
 // feature gradient (plus the upstream d_features_in when has_dfeat_in) and, when want_dpoints,
 // the point gradient.
-__kernel void sdf_backward_points(__global const float* restrict planes,   // [3, R, R, C]
-                                  __global const float* restrict params,   // [NPARAMS]
-                                  __global const float* restrict wt,       // [WT_OFF(L)]
-                                  __global const float* restrict points,   // [P, 3]
-                                  __global const float* restrict d_sdf,    // [P]
-                                  __global const float* restrict dfeat_in, // [P, Cf] or unused
-                                  __global float* restrict saved,          // [np, Cf + 2 L H]
-                                  __global float* restrict dfeat_out,      // [P, Cf]
-                                  __global float* restrict d_points,       // [P, 3] or unused
-                                  const int p0, const int n, const int np, const int R,
-                                  const float scale, const float offset, const float beta,
-                                  const int has_dfeat_in, const int want_dpoints) {
+__kernel void sdf_backward_points(
+    __global const float* restrict planes, const uint planes_off,     // [3, R, R, C]
+    __global const float* restrict params, const uint params_off,     // [NPARAMS]
+    __global const float* restrict wt, const uint wt_off,             // [WT_OFF(L)]
+    __global const float* restrict points, const uint points_off,     // [P, 3]
+    __global const float* restrict d_sdf, const uint d_sdf_off,       // [P]
+    __global const float* restrict dfeat_in, const uint dfeat_in_off, // [P, Cf] or unused
+    __global float* restrict saved, const uint saved_off,             // [np, Cf + 2 L H]
+    __global float* restrict dfeat_out, const uint dfeat_out_off,     // [P, Cf]
+    __global float* restrict d_points, const uint d_points_off,       // [P, 3] or unused
+    const int p0, const int n, const int np, const int R, const float scale, const float offset,
+    const float beta, const int has_dfeat_in, const int want_dpoints) {
+    planes += planes_off;
+    params += params_off;
+    wt += wt_off;
+    points += points_off;
+    d_sdf += d_sdf_off;
+    dfeat_in += dfeat_in_off;
+    saved += saved_off;
+    dfeat_out += dfeat_out_off;
+    d_points += d_points_off;
     SDF_STAGE_PARAMS(params);
     const int base = (int)get_global_id(0) * SDF_PB;
     if (base >= n)
@@ -594,11 +616,16 @@ SDF_INLINE void grad_block(__global const float* A, __global const float* DZ, in
             }
 }
 
-__kernel void sdf_weight_grad(__global const float* restrict saved, // A0 [np, Cf], Al, DZl
-                              __global const float* restrict d_sdf, // [P]
-                              __global float* restrict out, // d_params [NPARAMS] or [S, NPARAMS]
+__kernel void sdf_weight_grad(__global const float* restrict saved,
+                              const uint saved_off, // A0 [np, Cf], Al, DZl
+                              __global const float* restrict d_sdf, const uint d_sdf_off, // [P]
+                              __global float* restrict out,
+                              const uint out_off, // d_params [NPARAMS] or [S, NPARAMS]
                               const int p0, const int n, const int np, const int seg_len,
                               const int accumulate) {
+    saved += saved_off;
+    d_sdf += d_sdf_off;
+    out += out_off;
     const int item = get_global_id(0), s = get_global_id(1);
     if (item >= SDF_GRAD_ITEMS)
         return;
@@ -632,9 +659,13 @@ __kernel void sdf_weight_grad(__global const float* restrict saved, // A0 [np, C
 }
 
 // d_params[e] += sum_s partial[s][e], summed in segment order.
-__kernel void sdf_reduce_partials(__global float* restrict d_params,      // [NPARAMS]
-                                  __global const float* restrict partial, // [S, NPARAMS]
+__kernel void sdf_reduce_partials(__global float* restrict d_params,
+                                  const uint d_params_off, // [NPARAMS]
+                                  __global const float* restrict partial,
+                                  const uint partial_off, // [S, NPARAMS]
                                   const int segments) {
+    d_params += d_params_off;
+    partial += partial_off;
     const int e = get_global_id(0);
     if (e >= SDF_NPARAMS)
         return;

@@ -66,9 +66,11 @@ float group_reduce(float v, __local float* red, const int is_max) {
 
 // out[r, :] = softmax(scale * in[r, :]). Elements equal to -inf give 0; a row that is entirely
 // -inf (fully masked) gives zeros rather than NaN.
-__kernel void softmax_forward(__global float* out,     // [R, C]
-                              __global const float* in, // [R, C]
+__kernel void softmax_forward(__global float* out, const uint out_off,     // [R, C]
+                              __global const float* in, const uint in_off, // [R, C]
                               const int R, const int C, const float scale) {
+    out += out_off;
+    in += in_off;
 #if SM_LOCAL > 1
     __local float red[SM_LOCAL];
 #endif
@@ -115,10 +117,14 @@ __kernel void softmax_forward(__global float* out,     // [R, C]
 
 // d_in[r, c] = scale * out[r, c] * (d_out[r, c] - sum_j d_out[r, j] * out[r, j]); d_in may alias
 // d_out.
-__kernel void softmax_backward(__global float* d_in,                // [R, C] assigned
-                               __global const float* d_out,         // [R, C]
-                               __global const float* restrict out,  // [R, C] forward output
+__kernel void softmax_backward(__global float* d_in, const uint d_in_off,         // [R, C] assigned
+                               __global const float* d_out, const uint d_out_off, // [R, C]
+                               __global const float* restrict out,
+                               const uint out_off, // [R, C] forward output
                                const int R, const int C, const float scale) {
+    d_in += d_in_off;
+    d_out += d_out_off;
+    out += out_off;
 #if SM_LOCAL > 1
     __local float red[SM_LOCAL];
 #endif

@@ -79,12 +79,15 @@ inline void tri_point(__global const float* restrict points, const int p, const 
 // Forward. Work-item gid handles point gid / groups, channel vectors [g * vpi, g * vpi + vpi) of
 // it, g = gid % groups: groups = 1 on CPUs (one item walks a whole texel row), more on GPUs so
 // neighbouring items read neighbouring channels.
-__kernel void triplane_forward(__global const float* restrict planes, // [3, R, R, C]
-                               __global const float* restrict points, // [P, 3]
-                               __global float* restrict features,     // [P, C] or [P, 3C]
-                               const int P, const int R, const int C, const float scale,
-                               const float offset, const int concat, const int vpi,
-                               const int groups) {
+__kernel void
+triplane_forward(__global const float* restrict planes, const uint planes_off, // [3, R, R, C]
+                 __global const float* restrict points, const uint points_off, // [P, 3]
+                 __global float* restrict features, const uint features_off,   // [P, C] or [P, 3C]
+                 const int P, const int R, const int C, const float scale, const float offset,
+                 const int concat, const int vpi, const int groups) {
+    planes += planes_off;
+    points += points_off;
+    features += features_off;
     const int gid = get_global_id(0);
     const int p = gid / groups;
     if (p >= P)
@@ -119,12 +122,17 @@ __kernel void triplane_forward(__global const float* restrict planes, // [3, R, 
 // d_points[p] = d<features[p], d_features[p]>/d points[p], assigned. One work-item per point.
 // For plane (a, b): d value / d fa = (1-fb)(t01 - t00) + fb (t11 - t10),
 //                   d value / d fb = (1-fa)(t10 - t00) + fa (t11 - t01).
-__kernel void triplane_backward_points(__global const float* restrict planes,     // [3, R, R, C]
-                                       __global const float* restrict points,     // [P, 3]
-                                       __global const float* restrict d_features, // [P, C|3C]
-                                       __global float* restrict d_points,         // [P, 3]
-                                       const int P, const int R, const int C, const float scale,
-                                       const float offset, const int concat) {
+__kernel void triplane_backward_points(
+    __global const float* restrict planes, const uint planes_off,         // [3, R, R, C]
+    __global const float* restrict points, const uint points_off,         // [P, 3]
+    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
+    __global float* restrict d_points, const uint d_points_off,           // [P, 3]
+    const int P, const int R, const int C, const float scale, const float offset,
+    const int concat) {
+    planes += planes_off;
+    points += points_off;
+    d_features += d_features_off;
+    d_points += d_points_off;
     const int p = get_global_id(0);
     if (p >= P)
         return;
@@ -167,16 +175,22 @@ __kernel void triplane_backward_points(__global const float* restrict planes,   
 // points in a fixed order, so the sums are bit-identical run to run. With with_points (only when
 // groups == 1, so the item sees every channel) it also assigns d_points of its points, reusing
 // the weights and d_features it has loaded anyway.
-__kernel void triplane_backward_stream(__global const float* restrict planes,     // [3, R, R, C]
-                                       __global const float* restrict points,     // [P, 3]
-                                       __global const float* restrict d_features, // [P, C|3C]
-                                       __global float* d_planes,                  // [3, R, R, C]
-                                       __global float* partial, // [blocks - 1, 3, R, R, C]
-                                       __global float* restrict d_points, // [P, 3] or unused
-                                       const int P, const int R, const int C, const float scale,
-                                       const float offset, const int concat, const int vpi,
-                                       const int groups, const int points_per_block,
-                                       const int blocks, const int with_points) {
+__kernel void triplane_backward_stream(
+    __global const float* restrict planes, const uint planes_off,         // [3, R, R, C]
+    __global const float* restrict points, const uint points_off,         // [P, 3]
+    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
+    __global float* d_planes, const uint d_planes_off,                    // [3, R, R, C]
+    __global float* partial, const uint partial_off,            // [blocks - 1, 3, R, R, C]
+    __global float* restrict d_points, const uint d_points_off, // [P, 3] or unused
+    const int P, const int R, const int C, const float scale, const float offset, const int concat,
+    const int vpi, const int groups, const int points_per_block, const int blocks,
+    const int with_points) {
+    planes += planes_off;
+    points += points_off;
+    d_features += d_features_off;
+    d_planes += d_planes_off;
+    partial += partial_off;
+    d_points += d_points_off;
     const int gid = get_global_id(0);
     const int b = gid / groups;
     if (b >= blocks)
@@ -229,9 +243,13 @@ __kernel void triplane_backward_stream(__global const float* restrict planes,   
 }
 
 // d_planes[i] += partial[0][i] + partial[1][i] + ... in copy order (n = 3 R R C).
-__kernel void triplane_reduce_partials(__global float* restrict d_planes,      // [n]
-                                       __global const float* restrict partial, // [copies, n]
+__kernel void triplane_reduce_partials(__global float* restrict d_planes,
+                                       const uint d_planes_off, // [n]
+                                       __global const float* restrict partial,
+                                       const uint partial_off, // [copies, n]
                                        const int n, const int copies) {
+    d_planes += d_planes_off;
+    partial += partial_off;
     const int i = get_global_id(0);
     if (i >= n)
         return;
@@ -259,18 +277,23 @@ inline int tri_cell(__global const float* restrict points, const int p, const in
     return (k * R + ib) * R + ia;
 }
 
-__kernel void triplane_zero_i32(__global int* restrict out, // [n]
+__kernel void triplane_zero_i32(__global int* restrict out, const uint out_off, // [n]
                                 const int n) {
+    out += out_off;
     const int i = get_global_id(0);
     if (i < n)
         out[i] = 0;
 }
 
 // counts[b, key] = number of (p, k) of block b in cell key. One work-item per block.
-__kernel void triplane_sort_count(__global const float* restrict points, // [P, 3]
-                                  __global int* restrict counts,         // [blocks, K], zeroed
+__kernel void triplane_sort_count(__global const float* restrict points,
+                                  const uint points_off, // [P, 3]
+                                  __global int* restrict counts,
+                                  const uint counts_off, // [blocks, K], zeroed
                                   const int P, const int R, const float scale, const float offset,
                                   const int points_per_block, const int blocks) {
+    points += points_off;
+    counts += counts_off;
     const int b = get_global_id(0);
     if (b >= blocks)
         return;
@@ -283,9 +306,12 @@ __kernel void triplane_sort_count(__global const float* restrict points, // [P, 
 
 // Per key, down the blocks: counts[b, key] becomes the number of entries of key in blocks < b,
 // totals[key] the number in all blocks. One work-item per key.
-__kernel void triplane_sort_column_scan(__global int* restrict counts, // [blocks, K]
-                                        __global int* restrict totals, // [K]
+__kernel void triplane_sort_column_scan(__global int* restrict counts,
+                                        const uint counts_off, // [blocks, K]
+                                        __global int* restrict totals, const uint totals_off, // [K]
                                         const int K, const int blocks) {
+    counts += counts_off;
+    totals += totals_off;
     const int key = get_global_id(0);
     if (key >= K)
         return;
@@ -302,9 +328,10 @@ __kernel void triplane_sort_column_scan(__global int* restrict counts, // [block
 // In place: start[0..K) becomes the exclusive prefix sum of the totals it holds, start[K] the
 // total. One work-group; item i scans a contiguous chunk, the chunk sums are scanned in local
 // memory by item 0.
-__kernel void triplane_sort_key_scan(__global int* restrict start, // [K + 1]
-                                     __local int* chunk_sums,      // [local size]
+__kernel void triplane_sort_key_scan(__global int* restrict start, const uint start_off, // [K + 1]
+                                     __local int* chunk_sums, // [local size]
                                      const int K) {
+    start += start_off;
     const int lid = get_local_id(0), L = get_local_size(0);
     const int per = (K + L - 1) / L;
     const int lo = min(K, lid * per), hi = min(K, lo + per);
@@ -333,12 +360,17 @@ __kernel void triplane_sort_key_scan(__global int* restrict start, // [K + 1]
 
 // sorted[start[key] + (entries of key in earlier blocks) + rank in block] = p: a stable scatter,
 // points in ascending order inside every cell. One work-item per block, walking it in order.
-__kernel void triplane_sort_scatter(__global const float* restrict points, // [P, 3]
-                                    __global int* restrict counts,         // [blocks, K] cursors
-                                    __global const int* restrict start,    // [K + 1]
-                                    __global int* restrict sorted,         // [3 P]
-                                    const int P, const int R, const float scale, const float offset,
-                                    const int points_per_block, const int blocks) {
+__kernel void
+triplane_sort_scatter(__global const float* restrict points, const uint points_off, // [P, 3]
+                      __global int* restrict counts, const uint counts_off, // [blocks, K] cursors
+                      __global const int* restrict start, const uint start_off, // [K + 1]
+                      __global int* restrict sorted, const uint sorted_off,     // [3 P]
+                      const int P, const int R, const float scale, const float offset,
+                      const int points_per_block, const int blocks) {
+    points += points_off;
+    counts += counts_off;
+    start += start_off;
+    sorted += sorted_off;
     const int b = get_global_id(0);
     if (b >= blocks)
         return;
@@ -354,13 +386,18 @@ __kernel void triplane_sort_scatter(__global const float* restrict points, // [P
 // d_planes[t, c..c+TRI_VEC) += sum of w * d_features over the points of the cells that have t as
 // a corner, cells in fixed order and points ascending. gid = t * nv + v (nv = C / TRI_VEC), so
 // neighbouring work-items read neighbouring channels of the same texel.
-__kernel void triplane_sort_gather(__global const float* restrict points,     // [P, 3]
-                                   __global const float* restrict d_features, // [P, C|3C]
-                                   __global const int* restrict start,        // [K + 1]
-                                   __global const int* restrict sorted,       // [3 P]
-                                   __global float* restrict d_planes,         // [3, R, R, C]
-                                   const int R, const int C, const float scale, const float offset,
-                                   const int concat) {
+__kernel void triplane_sort_gather(
+    __global const float* restrict points, const uint points_off,         // [P, 3]
+    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
+    __global const int* restrict start, const uint start_off,             // [K + 1]
+    __global const int* restrict sorted, const uint sorted_off,           // [3 P]
+    __global float* restrict d_planes, const uint d_planes_off,           // [3, R, R, C]
+    const int R, const int C, const float scale, const float offset, const int concat) {
+    points += points_off;
+    d_features += d_features_off;
+    start += start_off;
+    sorted += sorted_off;
+    d_planes += d_planes_off;
     const int nv = C / TRI_VEC;
     const int gid = get_global_id(0);
     const int t = gid / nv;

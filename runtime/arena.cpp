@@ -1,4 +1,4 @@
-// Arena planning and sub-buffer creation.
+// Arena planning and views into one buffer.
 #include "runtime/arena.hpp"
 
 #include "runtime/context.hpp"
@@ -6,7 +6,7 @@
 namespace gcray {
 
 ArenaLayout::ArenaLayout(std::size_t alignment_bytes)
-    : alignment_(alignment_bytes < 4 ? 4 : alignment_bytes) {}
+    : alignment_(round_up(alignment_bytes < 4 ? 4 : alignment_bytes, 4)) {}
 
 std::size_t ArenaLayout::add(const std::string& name, Shape shape, DType dtype) {
     if (by_name_.count(name))
@@ -26,32 +26,33 @@ std::size_t ArenaLayout::find(const std::string& name) const {
     return it->second;
 }
 
-Arena::Arena(Context& ctx, const ArenaLayout& layout, std::string role)
-    : layout_(&layout), role_(std::move(role)) {
-    const std::size_t align = ctx.device().base_addr_align_bytes;
-    if (align != 0 && layout.alignment() % align != 0)
-        throw InvalidArgument(
-            "arena '" + role_ + "': layout alignment " + std::to_string(layout.alignment()) +
-            " is not a multiple of the device's base address alignment " + std::to_string(align));
+Arena::Arena(Context& ctx, ArenaLayout layout, std::string role)
+    : layout_(std::move(layout)), role_(std::move(role)) {
     // Rounded to whole floats so the flat view covers every byte.
-    const std::size_t total = round_up(layout.bytes(), 4);
+    const std::size_t total = round_up(layout_.bytes(), 4);
     buffer_ = ctx.allocate(total);
-    flat_ = Tensor(buffer_, nullptr, 0, {static_cast<std::int64_t>(total / 4)}, DType::f32,
-                   role_ + ".flat");
-    for (const ArenaLayout::Slot& s : layout.slots()) {
-        const std::size_t bytes = shape_numel(s.shape) * dtype_size(s.dtype);
-        cl_buffer_region region{s.offset_bytes, bytes == 0 ? dtype_size(s.dtype) : bytes};
-        cl_int err = CL_SUCCESS;
-        cl_mem sub = clCreateSubBuffer(buffer_->get(), CL_MEM_READ_WRITE,
-                                       CL_BUFFER_CREATE_TYPE_REGION, &region, &err);
-        GCRAY_CL_ERR(err, ("clCreateSubBuffer(" + role_ + "." + s.name + ")").c_str());
-        views_.emplace_back(std::make_shared<MemObject>(sub), buffer_, s.offset_bytes, s.shape,
-                            s.dtype, role_ + "." + s.name);
-    }
+    flat_ = Tensor(buffer_, 0, {static_cast<std::int64_t>(total / 4)}, DType::f32, role_ + ".flat");
+    views_.reserve(layout_.slots().size());
+    for (const ArenaLayout::Slot& s : layout_.slots())
+        views_.emplace_back(buffer_, s.offset_bytes / dtype_size(s.dtype), s.shape, s.dtype,
+                            role_ + "." + s.name);
 }
 
 const Tensor& Arena::get(const std::string& name) const {
-    return views_.at(layout_->find(name));
+    return views_.at(layout_.find(name));
+}
+
+Tensor Arena::view(std::size_t slot, Shape shape) const {
+    const Tensor& t = views_.at(slot);
+    if (shape_numel(shape) > t.numel())
+        throw InvalidArgument("arena slot '" + t.name() + "' was planned for " +
+                              shape_string(t.shape()) + "; " + shape_string(shape) +
+                              " does not fit (plan the largest case)");
+    return t.prefix(std::move(shape));
+}
+
+Tensor Arena::view(const std::string& name, Shape shape) const {
+    return view(layout_.find(name), std::move(shape));
 }
 
 } // namespace gcray

@@ -11,30 +11,27 @@
 namespace gcray {
 namespace {
 
-std::string platform_string(cl_platform_id p, cl_platform_info what) {
-    std::size_t n = 0;
-    GCRAY_CL(clGetPlatformInfo(p, what, 0, nullptr, &n));
-    std::string s(n, '\0');
-    GCRAY_CL(clGetPlatformInfo(p, what, n, s.data(), nullptr));
+// String and value queries through the bindings, failures as ClError with the query named.
+std::string platform_string(const cl::Platform& p, cl_platform_info what) {
+    std::string s;
+    GCRAY_CL(p.getInfo(what, &s));
     while (!s.empty() && s.back() == '\0')
         s.pop_back();
     return s;
 }
 
-std::string device_string(cl_device_id d, cl_device_info what) {
-    std::size_t n = 0;
-    GCRAY_CL(clGetDeviceInfo(d, what, 0, nullptr, &n));
-    std::string s(n, '\0');
-    GCRAY_CL(clGetDeviceInfo(d, what, n, s.data(), nullptr));
+std::string device_string(const cl::Device& d, cl_device_info what) {
+    std::string s;
+    GCRAY_CL(d.getInfo(what, &s));
     while (!s.empty() && s.back() == '\0')
         s.pop_back();
     return s;
 }
 
 template <class T>
-T device_value(cl_device_id d, cl_device_info what) {
+T device_value(const cl::Device& d, cl_device_info what) {
     T v{};
-    GCRAY_CL(clGetDeviceInfo(d, what, sizeof(T), &v, nullptr));
+    GCRAY_CL(d.getInfo(what, &v));
     return v;
 }
 
@@ -83,25 +80,21 @@ std::string DeviceInfo::summary() const {
 }
 
 std::vector<DeviceInfo> list_devices() {
-    cl_uint np = 0;
-    cl_int err = clGetPlatformIDs(0, nullptr, &np);
+    std::vector<cl::Platform> platforms;
+    const cl_int err = cl::Platform::get(&platforms);
     // The ICD loader reports "no platforms" as an error code; that is an empty list, not a failure.
-    if (err == -1001 /* CL_PLATFORM_NOT_FOUND_KHR */ || np == 0)
+    if (err == -1001 /* CL_PLATFORM_NOT_FOUND_KHR */ || (err == CL_SUCCESS && platforms.empty()))
         return {};
-    GCRAY_CL_ERR(err, "clGetPlatformIDs");
-    std::vector<cl_platform_id> platforms(np);
-    GCRAY_CL(clGetPlatformIDs(np, platforms.data(), nullptr));
+    GCRAY_CL_ERR(err, "cl::Platform::get");
 
     std::vector<DeviceInfo> out;
-    for (cl_platform_id p : platforms) {
-        cl_uint nd = 0;
-        err = clGetDeviceIDs(p, CL_DEVICE_TYPE_ALL, 0, nullptr, &nd);
-        if (err == CL_DEVICE_NOT_FOUND || nd == 0)
+    for (const cl::Platform& p : platforms) {
+        std::vector<cl::Device> devices;
+        const cl_int derr = p.getDevices(CL_DEVICE_TYPE_ALL, &devices);
+        if (derr == CL_DEVICE_NOT_FOUND || devices.empty())
             continue;
-        GCRAY_CL_ERR(err, "clGetDeviceIDs");
-        std::vector<cl_device_id> devices(nd);
-        GCRAY_CL(clGetDeviceIDs(p, CL_DEVICE_TYPE_ALL, nd, devices.data(), nullptr));
-        for (cl_device_id d : devices) {
+        GCRAY_CL_ERR(derr, "cl::Platform::getDevices");
+        for (const cl::Device& d : devices) {
             DeviceInfo info;
             info.index = static_cast<int>(out.size());
             info.platform = p;
@@ -118,9 +111,11 @@ std::vector<DeviceInfo> list_devices() {
             info.compute_units = device_value<cl_uint>(d, CL_DEVICE_MAX_COMPUTE_UNITS);
             info.max_clock_mhz = device_value<cl_uint>(d, CL_DEVICE_MAX_CLOCK_FREQUENCY);
             info.max_work_group_size = device_value<std::size_t>(d, CL_DEVICE_MAX_WORK_GROUP_SIZE);
-            GCRAY_CL(clGetDeviceInfo(d, CL_DEVICE_MAX_WORK_ITEM_SIZES,
-                                     sizeof(info.max_work_item_sizes),
-                                     info.max_work_item_sizes.data(), nullptr));
+            std::vector<cl::size_type> item_sizes;
+            GCRAY_CL(d.getInfo(CL_DEVICE_MAX_WORK_ITEM_SIZES, &item_sizes));
+            for (std::size_t i = 0; i < info.max_work_item_sizes.size() && i < item_sizes.size();
+                 ++i)
+                info.max_work_item_sizes[i] = item_sizes[i];
             info.global_mem_bytes = device_value<cl_ulong>(d, CL_DEVICE_GLOBAL_MEM_SIZE);
             info.local_mem_bytes = device_value<cl_ulong>(d, CL_DEVICE_LOCAL_MEM_SIZE);
             info.max_alloc_bytes = device_value<cl_ulong>(d, CL_DEVICE_MAX_MEM_ALLOC_SIZE);

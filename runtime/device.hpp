@@ -13,8 +13,8 @@ namespace gcray {
 // Everything gcray needs to know about one device, read once at discovery.
 struct DeviceInfo {
     int index = -1; // position in list_devices()
-    cl_platform_id platform = nullptr;
-    cl_device_id device = nullptr;
+    cl::Platform platform;
+    cl::Device device;
     std::string platform_name;
     std::string platform_version;
     std::string name;

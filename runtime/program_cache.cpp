@@ -41,13 +41,9 @@ DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
     return p;
 }
 
-ProgramCache::ProgramCache(cl_context context, const DeviceInfo& device, DiskCachePolicy disk)
+ProgramCache::ProgramCache(const cl::Context& context, const DeviceInfo& device,
+                           DiskCachePolicy disk)
     : context_(context), device_(device), disk_(std::move(disk)) {}
-
-ProgramCache::~ProgramCache() {
-    for (auto& kv : programs_)
-        clReleaseProgram(kv.second);
-}
 
 static std::string join_options(std::vector<std::string> defines) {
     std::sort(defines.begin(), defines.end());
@@ -63,12 +59,13 @@ std::string ProgramCache::key(const std::string& source,
            hex64(fnv1a64(source)) + "|" + join_options(defines);
 }
 
-cl_program ProgramCache::get(const std::string& family, const std::vector<std::string>& defines) {
+const cl::Program& ProgramCache::get(const std::string& family,
+                                     const std::vector<std::string>& defines) {
     return get_source(family, kernel_source(family), defines);
 }
 
-cl_program ProgramCache::get_source(const std::string& label, const std::string& source,
-                                    const std::vector<std::string>& defines) {
+const cl::Program& ProgramCache::get_source(const std::string& label, const std::string& source,
+                                            const std::vector<std::string>& defines) {
     const std::string k = key(source, defines);
     auto it = programs_.find(k);
     if (it != programs_.end()) {
@@ -76,86 +73,75 @@ cl_program ProgramCache::get_source(const std::string& label, const std::string&
         return it->second;
     }
     const std::string options = join_options(defines);
-    cl_program p = nullptr;
+    cl::Program p;
     if (disk_.enabled)
         p = load_binary(k, options);
-    if (p != nullptr) {
+    if (p() != nullptr) {
         ++disk_hits_;
     } else {
-        p = build(label, source, options, k);
+        p = build(label, source, options);
         ++builds_;
         if (disk_.enabled)
             store_binary(p, k);
     }
-    programs_.emplace(k, p);
-    return p;
+    return programs_.emplace(k, std::move(p)).first->second;
 }
 
-static std::string build_log(cl_program p, cl_device_id d) {
-    std::size_t n = 0;
-    if (clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, 0, nullptr, &n) != CL_SUCCESS)
+static std::string build_log(const cl::Program& p, const cl::Device& d) {
+    std::string log;
+    if (p.getBuildInfo(d, CL_PROGRAM_BUILD_LOG, &log) != CL_SUCCESS)
         return "(build log unavailable)";
-    std::string log(n, '\0');
-    clGetProgramBuildInfo(p, d, CL_PROGRAM_BUILD_LOG, n, log.data(), nullptr);
     while (!log.empty() && (log.back() == '\0' || log.back() == '\n'))
         log.pop_back();
     return log;
 }
 
-cl_program ProgramCache::build(const std::string& label, const std::string& source,
-                               const std::string& options, const std::string& /*key*/) {
-    const char* text = source.c_str();
-    const std::size_t len = source.size();
+cl::Program ProgramCache::build(const std::string& label, const std::string& source,
+                                const std::string& options) {
     cl_int err = CL_SUCCESS;
-    cl_program p = clCreateProgramWithSource(context_, 1, &text, &len, &err);
-    GCRAY_CL_ERR(err, "clCreateProgramWithSource");
-    err = clBuildProgram(p, 1, &device_.device, options.c_str(), nullptr, nullptr);
+    cl::Program p(context_, source, false, &err);
+    GCRAY_CL_ERR(err, "cl::Program(source)");
+    err = p.build(std::vector<cl::Device>{device_.device}, options.c_str());
     if (err != CL_SUCCESS) {
         const std::string log = build_log(p, device_.device);
-        clReleaseProgram(p);
         if (err == CL_BUILD_PROGRAM_FAILURE || err == CL_INVALID_BUILD_OPTIONS)
             throw BuildError(label, options, log);
-        GCRAY_CL_ERR(err, "clBuildProgram");
+        GCRAY_CL_ERR(err, ("cl::Program::build(" + label + ")").c_str());
     }
     return p;
 }
 
-cl_program ProgramCache::load_binary(const std::string& k, const std::string& options) {
+cl::Program ProgramCache::load_binary(const std::string& k, const std::string& options) {
     const fs::path path = fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin");
     std::ifstream in(path, std::ios::binary);
     if (!in)
-        return nullptr;
+        return {};
     // The file starts with the full key so that a hash collision can never load a wrong binary.
     std::string stored_key;
     std::getline(in, stored_key, '\0');
     if (stored_key != k)
-        return nullptr;
-    std::string bin((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        return {};
+    std::vector<unsigned char> bin((std::istreambuf_iterator<char>(in)),
+                                   std::istreambuf_iterator<char>());
     if (bin.empty())
-        return nullptr;
-    const unsigned char* data = reinterpret_cast<const unsigned char*>(bin.data());
-    const std::size_t len = bin.size();
-    cl_int status = CL_SUCCESS, err = CL_SUCCESS;
-    cl_program p =
-        clCreateProgramWithBinary(context_, 1, &device_.device, &len, &data, &status, &err);
-    if (err != CL_SUCCESS || status != CL_SUCCESS)
-        return nullptr; // a stale or foreign binary: rebuild from source
-    if (clBuildProgram(p, 1, &device_.device, options.c_str(), nullptr, nullptr) != CL_SUCCESS) {
-        clReleaseProgram(p);
-        return nullptr;
-    }
+        return {};
+    std::vector<cl_int> status;
+    cl_int err = CL_SUCCESS;
+    cl::Program p(context_, std::vector<cl::Device>{device_.device}, cl::Program::Binaries{bin},
+                  &status, &err);
+    if (err != CL_SUCCESS || status.empty() || status[0] != CL_SUCCESS)
+        return {}; // a stale or foreign binary: rebuild from source
+    if (p.build(std::vector<cl::Device>{device_.device}, options.c_str()) != CL_SUCCESS)
+        return {};
     return p;
 }
 
-void ProgramCache::store_binary(cl_program p, const std::string& k) {
-    std::size_t size = 0;
-    if (clGetProgramInfo(p, CL_PROGRAM_BINARY_SIZES, sizeof(size), &size, nullptr) != CL_SUCCESS ||
-        size == 0)
+void ProgramCache::store_binary(const cl::Program& p, const std::string& k) {
+    std::vector<std::vector<unsigned char>> binaries;
+    if (p.getInfo(CL_PROGRAM_BINARIES, &binaries) != CL_SUCCESS || binaries.empty() ||
+        binaries[0].empty())
         return;
-    std::string bin(size, '\0');
-    unsigned char* ptr = reinterpret_cast<unsigned char*>(bin.data());
-    if (clGetProgramInfo(p, CL_PROGRAM_BINARIES, sizeof(ptr), &ptr, nullptr) != CL_SUCCESS)
-        return;
+    const std::vector<unsigned char>& bin = binaries[0];
     // A cache write that fails is not an error: the program is built and in memory already.
     std::error_code ec;
     fs::create_directories(disk_.directory, ec);
@@ -166,7 +152,8 @@ void ProgramCache::store_binary(cl_program p, const std::string& k) {
         if (!out)
             return;
         out.write(k.c_str(), static_cast<std::streamsize>(k.size() + 1));
-        out.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+        out.write(reinterpret_cast<const char*>(bin.data()),
+                  static_cast<std::streamsize>(bin.size()));
         if (!out) {
             out.close();
             fs::remove(tmp, ec);

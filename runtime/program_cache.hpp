@@ -23,17 +23,16 @@ struct DiskCachePolicy {
 
 class ProgramCache {
   public:
-    ProgramCache(cl_context context, const DeviceInfo& device, DiskCachePolicy disk);
-    ~ProgramCache();
+    ProgramCache(const cl::Context& context, const DeviceInfo& device, DiskCachePolicy disk);
     ProgramCache(const ProgramCache&) = delete;
     ProgramCache& operator=(const ProgramCache&) = delete;
 
     // The program for a kernel family built with these -D options (any order; they are sorted).
-    cl_program get(const std::string& family, const std::vector<std::string>& defines);
+    const cl::Program& get(const std::string& family, const std::vector<std::string>& defines);
 
     // Builds arbitrary source (label names it in errors). Throws BuildError with the log.
-    cl_program get_source(const std::string& label, const std::string& source,
-                          const std::vector<std::string>& defines);
+    const cl::Program& get_source(const std::string& label, const std::string& source,
+                                  const std::vector<std::string>& defines);
 
     std::size_t builds() const { return builds_; }        // compiled from source
     std::size_t disk_hits() const { return disk_hits_; }  // loaded from the on-disk cache
@@ -44,15 +43,15 @@ class ProgramCache {
     std::string key(const std::string& source, const std::vector<std::string>& defines) const;
 
   private:
-    cl_program build(const std::string& label, const std::string& source,
-                     const std::string& options, const std::string& key);
-    cl_program load_binary(const std::string& key, const std::string& options);
-    void store_binary(cl_program program, const std::string& key);
+    cl::Program build(const std::string& label, const std::string& source,
+                      const std::string& options);
+    cl::Program load_binary(const std::string& key, const std::string& options);
+    void store_binary(const cl::Program& program, const std::string& key);
 
-    cl_context context_;
+    cl::Context context_;
     DeviceInfo device_;
     DiskCachePolicy disk_;
-    std::map<std::string, cl_program> programs_;
+    std::map<std::string, cl::Program> programs_;
     std::size_t builds_ = 0, disk_hits_ = 0, mem_hits_ = 0;
 };
 

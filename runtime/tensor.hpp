@@ -1,13 +1,12 @@
-// Device buffers and tensor views: a shape and dtype over a cl_mem (a whole buffer or a
-// sub-buffer of an arena).
+// Tensor views: a shape and dtype at an element offset inside a cl::Buffer (a buffer of its own or
+// an arena). Kernels take every tensor as (buffer, element offset), so a slice — one scene of a
+// batch, a block of rows, a parameter range — is a view, never a copy.
 #pragma once
 
 #include "runtime/cl.hpp"
 
 #include <cstddef>
 #include <cstdint>
-#include <initializer_list>
-#include <memory>
 #include <string>
 #include <vector>
 
@@ -21,47 +20,45 @@ using Shape = std::vector<std::int64_t>;
 std::size_t shape_numel(const Shape& s);
 std::string shape_string(const Shape& s); // "[2, 3, 4]"
 
-// Owns one reference to a cl_mem.
-class MemObject {
-  public:
-    explicit MemObject(cl_mem m) : mem_(m) {}
-    ~MemObject();
-    MemObject(const MemObject&) = delete;
-    MemObject& operator=(const MemObject&) = delete;
-    cl_mem get() const { return mem_; }
-
-  private:
-    cl_mem mem_;
-};
-
 class Tensor {
   public:
     Tensor() = default;
-    // mem: the cl_mem this view reads (its first byte is element 0); parent keeps an arena's
-    // buffer alive under a sub-buffer; offset_bytes: where the view starts inside the parent.
-    Tensor(std::shared_ptr<MemObject> mem, std::shared_ptr<MemObject> parent,
-           std::size_t offset_bytes, Shape shape, DType dtype, std::string name);
+    // A view of `shape` starting `offset` elements (of dtype) into `buffer`. The caller guarantees
+    // the buffer holds the view; Context and Arena are the usual makers.
+    Tensor(cl::Buffer buffer, std::size_t offset, Shape shape, DType dtype, std::string name);
 
-    cl_mem mem() const { return mem_ ? mem_->get() : nullptr; }
+    const cl::Buffer& buffer() const { return buffer_; }
+    cl_mem mem() const { return buffer_(); }
+    std::size_t offset() const { return offset_; } // elements from the buffer's first byte
+    std::size_t offset_bytes() const { return offset_ * dtype_size(dtype_); }
     const Shape& shape() const { return shape_; }
     std::int64_t dim(int i) const;
     int rank() const { return static_cast<int>(shape_.size()); }
     DType dtype() const { return dtype_; }
     std::size_t numel() const { return numel_; }
     std::size_t bytes() const { return numel_ * dtype_size(dtype_); }
-    std::size_t offset_bytes() const { return offset_bytes_; }
     const std::string& name() const { return name_; }
-    explicit operator bool() const { return mem_ != nullptr; }
+    explicit operator bool() const { return buffer_() != nullptr; }
 
+    // The elements [offset, offset + numel(shape)) of this view, under `shape`. Throws
+    // InvalidArgument when they do not lie inside the view.
+    Tensor slice(std::size_t offset, Shape shape) const;
+    // Rows [first, first + count) of a view whose leading dimension counts rows (shape keeps the
+    // trailing dimensions), e.g. one scene of a [B, P, 3] batch.
+    Tensor rows(std::int64_t first, std::int64_t count) const;
     // The same memory under another shape with the same element count.
     Tensor reshaped(Shape shape) const;
-    // The leading shape_numel(shape) elements of the same memory, viewed under `shape`.
+    // The leading numel(shape) elements, viewed under `shape` (a smaller case in a planned slot).
     Tensor prefix(Shape shape) const;
+    // The same view under another name (names appear in errors).
+    Tensor named(std::string name) const;
+
+    // True when both views are in the same buffer and their element ranges intersect.
+    bool overlaps(const Tensor& other) const;
 
   private:
-    std::shared_ptr<MemObject> mem_;
-    std::shared_ptr<MemObject> parent_;
-    std::size_t offset_bytes_ = 0;
+    cl::Buffer buffer_;
+    std::size_t offset_ = 0;
     Shape shape_;
     std::size_t numel_ = 0;
     DType dtype_ = DType::f32;

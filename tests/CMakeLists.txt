@@ -3,7 +3,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_library(gcray_test_support STATIC support/test_context.cpp)
+add_library(gcray_test_support STATIC support/test_context.cpp support/slice_pool.cpp)
 target_link_libraries(gcray_test_support PUBLIC gcray_runtime GTest::gtest PRIVATE gcray_warnings)
 
 # PoCL compiles kernels with LLVM; keeping its cache in the build tree makes reruns fast.

@@ -168,8 +168,8 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     require(A, batched_span(batch, desc.stride_a, span(a_rows, a_cols, lda)), "A");
     require(B, batched_span(batch, desc.stride_b, span(b_rows, b_cols, ldb)), "B");
     require(C, batched_span(batch, desc.stride_c, c_one), "C");
-    if (C.mem() == A.mem() || C.mem() == B.mem())
-        fail("C must not share memory with A or B");
+    if (C.overlaps(A) || C.overlaps(B))
+        fail("C must not overlap A or B");
 
     int flags = 0;
     if (desc.epilogue != GemmEpilogue::none) {
@@ -186,8 +186,8 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
         if (desc.epilogue != GemmEpilogue::bias_gelu)
             fail("pre_gelu is only written by the bias_gelu epilogue");
         require(*pre_gelu, batched_span(batch, desc.stride_c, c_one), "pre_gelu");
-        if (pre_gelu->mem() == C.mem() || pre_gelu->mem() == A.mem() || pre_gelu->mem() == B.mem())
-            fail("pre_gelu must not share memory with A, B or C");
+        if (pre_gelu->overlaps(C) || pre_gelu->overlaps(A) || pre_gelu->overlaps(B))
+            fail("pre_gelu must not overlap A, B or C");
         flags |= 4;
     }
     const Tensor& bias_t = bias != nullptr ? *bias : C; // never read without the flag

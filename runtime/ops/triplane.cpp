@@ -209,13 +209,13 @@ void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes
     require_elements(d_planes, plane_elements(d), DType::f32, kBwd, "d_planes");
     if (d_points)
         require_elements(*d_points, 3 * static_cast<std::size_t>(P), DType::f32, kBwd, "d_points");
-    if (d_planes.mem() == planes.mem() || d_planes.mem() == d_features.mem() ||
-        d_planes.mem() == points.mem())
-        throw InvalidArgument(where(kBwd, "d_planes must not alias planes, points or d_features"));
-    if (d_points && (d_points->mem() == d_planes.mem() || d_points->mem() == planes.mem() ||
-                     d_points->mem() == points.mem() || d_points->mem() == d_features.mem()))
+    if (d_planes.overlaps(planes) || d_planes.overlaps(d_features) || d_planes.overlaps(points))
         throw InvalidArgument(
-            where(kBwd, "d_points must not alias planes, points, d_features or d_planes"));
+            where(kBwd, "d_planes must not overlap planes, points or d_features"));
+    if (d_points && (d_points->overlaps(d_planes) || d_points->overlaps(planes) ||
+                     d_points->overlaps(points) || d_points->overlaps(d_features)))
+        throw InvalidArgument(
+            where(kBwd, "d_points must not overlap planes, points, d_features or d_planes"));
     if (P == 0)
         return;
     const TriplaneParams tp = params_for(ctx.device());

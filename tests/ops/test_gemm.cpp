@@ -461,7 +461,7 @@ TEST_F(GemmErrors, EpilogueArguments) {
     expect_rejected(g, a, b, c, &bias, &pre, "pre_gelu");
     g.epilogue = GemmEpilogue::bias_gelu;
     expect_rejected(g, a, b, c, &bias, &c, "pre_gelu");
-    expect_rejected(d, a, b, b, nullptr, nullptr, "share memory");
+    expect_rejected(d, a, b, b, nullptr, nullptr, "must not overlap");
     Tensor ints = test::context().tensor({24}, DType::i32);
     expect_rejected(d, a, b, ints, nullptr, nullptr, "'C'");
 }

@@ -41,9 +41,9 @@ TEST(Programs, SecondRequestIsServedFromMemory) {
     Context& ctx = test::context();
     const std::string src = "__kernel void k(__global float* x) { x[get_global_id(0)] = V; }";
     const std::size_t builds = ctx.programs().builds();
-    cl_program a = ctx.programs().get_source("memo", src, {"-DV=3.0f"});
+    const cl_program a = ctx.programs().get_source("memo", src, {"-DV=3.0f"})();
     const std::size_t hits = ctx.programs().memory_hits();
-    cl_program b = ctx.programs().get_source("memo", src, {"-DV=3.0f"});
+    const cl_program b = ctx.programs().get_source("memo", src, {"-DV=3.0f"})();
     EXPECT_EQ(a, b);
     EXPECT_EQ(ctx.programs().builds(), builds + 1);
     EXPECT_EQ(ctx.programs().memory_hits(), hits + 1);
@@ -55,8 +55,9 @@ TEST(Programs, DiskCacheRoundTripsABinary) {
     fs::remove_all(dir);
     setenv("GCRAY_PROGRAM_CACHE", "on", 1);
     setenv("GCRAY_CACHE_DIR", dir.c_str(), 1);
-    const std::string src = "__kernel void twice(__global float* x, const int n) {"
-                            " int i = get_global_id(0); if (i < n) x[i] *= 2.0f; }";
+    const std::string src =
+        "__kernel void twice(__global float* x, const uint x_off, const int n) {"
+        " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 2.0f; }";
     {
         Context first;
         ASSERT_TRUE(first.programs().disk_policy().enabled);
