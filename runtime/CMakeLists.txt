@@ -9,9 +9,21 @@ add_custom_command(
   COMMENT "Embedding OpenCL kernels"
   VERBATIM)
 
+# The shipped tuning database (measured per-device kernel parameters, runtime/tuning_db.hpp).
+set(GCRAY_TUNING_FILE ${CMAKE_CURRENT_SOURCE_DIR}/tuning/devices.tuning)
+set(GCRAY_EMBEDDED_TUNING_CPP ${CMAKE_BINARY_DIR}/generated/embedded_tuning.cpp)
+add_custom_command(
+  OUTPUT ${GCRAY_EMBEDDED_TUNING_CPP}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${GCRAY_TUNING_FILE} -DOUTPUT=${GCRAY_EMBEDDED_TUNING_CPP}
+          -DSYMBOL=kShippedTuning -P ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${GCRAY_TUNING_FILE} ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  COMMENT "Embedding the tuning database"
+  VERBATIM)
+
 file(GLOB GCRAY_RUNTIME_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
      ${CMAKE_CURRENT_SOURCE_DIR}/ops/*.cpp)
-add_library(gcray_runtime STATIC ${GCRAY_RUNTIME_SOURCES} ${GCRAY_EMBEDDED_KERNELS_CPP})
+add_library(gcray_runtime STATIC ${GCRAY_RUNTIME_SOURCES} ${GCRAY_EMBEDDED_KERNELS_CPP}
+                                 ${GCRAY_EMBEDDED_TUNING_CPP})
 add_library(gcray::runtime ALIAS gcray_runtime)
 # Sources include "runtime/...": from the source tree when building, from include/gcray when
 # installed (so both "runtime/context.hpp" and "gcray/runtime/context.hpp" work for users).

@@ -48,34 +48,6 @@ int local_size(const Kernel& k, std::size_t want) {
 
 } // namespace
 
-GemmParams gemm_default_params(const DeviceInfo& device) {
-    if (device.is_cpu()) {
-        // CPUs: register tiles along 512-bit (AVX-512) or 256-bit vectors; 32 vector registers
-        // hold a 12 x 32 tile of accumulators (24) plus the B row and a broadcast, 16 registers
-        // a 6 x 16 tile (12).
-        GemmParams avx2;
-        avx2.mr = 6;
-        avx2.vw = 8;
-        avx2.nv = 2;
-        GemmParams avx512;
-        avx512.mr = 12;
-        avx512.vw = 16;
-        avx512.nv = 2;
-        return lookup_defaults<GemmParams>(
-            device, {{"pocl", "avx512", "", avx512}, {"pocl", "", "", avx2}}, avx2);
-    }
-    // GPUs: 64 x 64 work-group tiles from 16-deep local-memory slices, 16 x 16 work-items with
-    // 4 x 4 accumulators each (a common, safe shape; not tuned on these devices yet).
-    GemmParams gpu;
-    gpu.tiled = 1;
-    gpu.pack_t16 = 0; // element copies coalesce on GPUs; 16-wide register rows per item do not
-    GemmParams small = gpu;
-    small.mwg = small.nwg = 32;
-    small.mdimc = small.ndimc = 8;
-    return lookup_defaults<GemmParams>(
-        device, {{"nvidia", "", "", gpu}, {"amd", "", "", gpu}, {"intel", "", "", gpu}}, small);
-}
-
 void validate_gemm_params(const GemmParams& p) {
     auto bad = [](const std::string& what) { fail("invalid GemmParams: " + what); };
     if (p.tiled != 0 && p.tiled != 1)

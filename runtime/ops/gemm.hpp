@@ -51,7 +51,9 @@ struct GemmParams {
     int ndimc = 16; // (-D GEMM_NDIMC)
 };
 
-// Per-device defaults: PoCL/CPU tuned on an AVX-512 machine, GPU entries on the tiled path.
+// Per-device defaults (runtime/ops/gemm_tuning.cpp): the tuning database entry for this exact
+// device ($GCRAY_TUNING_FILE, then the shipped runtime/tuning/devices.tuning), else the built-in
+// vendor -> architecture table (PoCL/CPU tuned on an AVX-512 machine, GPUs on the tiled path).
 GemmParams gemm_default_params(const DeviceInfo& device);
 // Throws InvalidArgument when the parameters cannot form a valid kernel.
 void validate_gemm_params(const GemmParams& p);
