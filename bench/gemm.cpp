@@ -3,6 +3,7 @@
 // against OpenBLAS once (untimed) before it is timed, so a wrong kernel is never reported.
 #include "runtime/ops/gemm.hpp"
 #include "bench/support/bench_util.hpp"
+#include "runtime/ops/gemm_tuning.hpp"
 
 #include <cblas.h>
 #include <clblast.h>
@@ -68,10 +69,11 @@ int main(int argc, char** argv) {
         std::printf("# OpenBLAS threads: %d (%s)\n", openblas_get_num_threads(),
                     openblas_get_config());
         const ops::GemmParams params = ops::gemm_default_params(ctx.device());
-        std::printf("# our params: tiled=%d mr=%d vw=%d nv=%d wg=%d group_m=%d l2_kib=%d "
-                    "pack_a=%d pack_t16=%d\n",
-                    params.tiled, params.mr, params.vw, params.nv, params.wg, params.group_m,
-                    params.l2_kib, params.pack_a, params.pack_t16);
+        std::printf("# our params (from %s): tiled=%d mr=%d vw=%d nv=%d wg=%d group_m=%d "
+                    "l2_kib=%d pack_a=%d pack_t16=%d\n",
+                    ops::gemm_params_origin(ctx.device()).c_str(), params.tiled, params.mr,
+                    params.vw, params.nv, params.wg, params.group_m, params.l2_kib, params.pack_a,
+                    params.pack_t16);
         std::printf("# times: median of %d rounds x %d reps (after %d warm-up) each\n", rounds,
                     opt.reps, opt.warmup);
 
