@@ -85,7 +85,7 @@ bool parse_int(const std::string& s, long* out) {
 
 // Names in an entry are written between '|' on one line; they must read back the same.
 bool writable_name(const std::string& s) {
-    return !s.empty() && s == trim(s) && s.find_first_of("|#\n") == std::string::npos;
+    return !s.empty() && s == trim(s) && s.find_first_of("|\n") == std::string::npos;
 }
 
 } // namespace
@@ -246,8 +246,10 @@ std::string format_tuning_entry(const TuningEntry& e) {
     for (const std::string* name : {&e.op, &e.vendor, &e.device, &e.driver})
         if (!writable_name(*name))
             throw InvalidArgument("tuning entry name '" + *name +
-                                  "' cannot be written (empty, or with '|', '#', a newline or "
+                                  "' cannot be written (empty, or with '|', a newline or "
                                   "surrounding spaces)");
+    if (e.op[0] == '#') // the line would read back as a comment
+        throw InvalidArgument("tuning entry op '" + e.op + "' cannot start with '#'");
     if (e.fields.empty())
         throw InvalidArgument("tuning entry for '" + e.device + "' has no fields");
     std::string out = e.op + " | " + e.vendor + " | " + e.device + " | " + e.driver + " |";

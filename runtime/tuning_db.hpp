@@ -67,7 +67,7 @@ class TuningDb {
 };
 
 // One entry as a file line (no newline). Throws InvalidArgument when a name cannot be written
-// (empty, or containing '|', '#', a newline or surrounding spaces).
+// (empty, or containing '|', a newline or surrounding spaces, or an op starting with '#').
 std::string format_tuning_entry(const TuningEntry& e);
 
 // Replaces `path` with `text` as one step: writes a temporary file beside it, then renames it

@@ -220,14 +220,18 @@ TEST(TuningDb, UpsertIntoAnEmptyDatabaseWritesTheHeader) {
 
 TEST(TuningDb, RefusesNamesThatWouldNotReadBack) {
     TuningDb db;
-    for (const char* bad : {"", "a|b", "a#b", " lead", "trail ", "two\nlines"}) {
+    for (const char* bad : {"", "a|b", " lead", "trail ", "two\nlines"}) {
         EXPECT_THROW(db.upsert({"gemm", "pocl", bad, "*", {{"mr", 6}}, ""}, {}), InvalidArgument)
             << bad;
     }
     EXPECT_THROW(db.upsert({"gemm", "pocl", "d", "*", {}, ""}, {}), InvalidArgument);
+    EXPECT_THROW(db.upsert({"#gemm", "pocl", "d", "*", {{"mr", 6}}, ""}, {}), InvalidArgument);
+    // '#' inside a name is fine: only a line that starts with it is a comment.
+    db.upsert({"gemm", "pocl", "GPU #2", "*", {{"mr", 6}}, ""}, {});
+    EXPECT_NE(TuningDb::parse(db.text(), "t").find("gemm", "pocl", "GPU #2", "x"), nullptr);
     EXPECT_THROW(db.upsert({"gemm", "pocl", "d", "*", {{"mr", 6}}, ""}, {"two\nlines"}),
                  InvalidArgument);
-    EXPECT_TRUE(db.entries().empty());
+    EXPECT_EQ(db.entries().size(), 1u);
 }
 
 TEST(TuningDb, WritesFilesAtomically) {
