@@ -223,9 +223,9 @@ struct DeviceComposition {
     void forward(Context& ctx, const Tensor& q, const Tensor& k, const Tensor& v) {
         const int T = s.T, D = s.D, W = s.width();
         const long TT = static_cast<long>(T) * T, TD = static_cast<long>(T) * D;
-        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, scale), q, k, P);
+        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, scale), P, q, k);
         ops::softmax_forward(ctx, P, P, s.H * T, T);
-        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), P, v, out_hm);
+        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), out_hm, P, v);
     }
 
     // Uses P from forward().
@@ -233,11 +233,11 @@ struct DeviceComposition {
                   const Tensor& d_out) {
         const int T = s.T, D = s.D, W = s.width();
         const long TT = static_cast<long>(T) * T, TD = static_cast<long>(T) * D;
-        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), P, d_out, dv_hm);
-        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, 1.f), d_out, v, dP);
+        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), dv_hm, P, d_out);
+        ops::gemm(ctx, head_gemm(T, T, D, false, true, W, W, T, D, D, TT, 1.f), dP, d_out, v);
         ops::softmax_backward(ctx, dP, dP, P, s.H * T, T, scale);
-        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), dP, k, dq_hm);
-        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), dP, q, dk_hm);
+        ops::gemm(ctx, head_gemm(T, D, T, false, false, T, W, D, TT, D, TD, 1.f), dq_hm, dP, k);
+        ops::gemm(ctx, head_gemm(T, D, T, true, false, T, W, D, TT, D, TD, 1.f), dk_hm, dP, q);
     }
 };
 
@@ -389,12 +389,12 @@ int main(int argc, char** argv) {
                               ref_dk.data(), ref_dv.data());
 
                 auto fused_forward = [&] {
-                    ops::attention_forward(ctx, desc, q, k, v, nullptr, out, lse, &params);
+                    ops::attention_forward(ctx, desc, out, lse, q, k, v, nullptr, &params);
                 };
                 ops::AttentionWorkspace ws;
                 auto fused_backward = [&] {
-                    ops::attention_backward(ctx, desc, q, k, v, nullptr, out, lse, d_out, dq, dk,
-                                            dv, ws, &params);
+                    ops::attention_backward(ctx, desc, dq, dk, dv, ws, d_out, q, k, v, nullptr, out,
+                                            lse, &params);
                 };
                 auto grads_error = [&](const std::vector<float>& gq, const std::vector<float>& gk,
                                        const std::vector<float>& gv) {

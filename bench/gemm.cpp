@@ -109,7 +109,7 @@ int main(int argc, char** argv) {
             d.M = d.N = d.K = n;
             const auto t0 = std::chrono::steady_clock::now();
             while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(500)) {
-                ops::gemm(ctx, d, t1, t2, t3, nullptr, nullptr, params);
+                ops::gemm(ctx, d, t3, nullptr, nullptr, t1, t2, nullptr, &params);
                 ctx.finish();
                 cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, n, n, n, 1.f, a.data(), n,
                             a.data(), n, 0.f, host.data(), n);
@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
             d.K = c.K;
             d.trans_a = c.ta;
             d.trans_b = c.tb;
-            auto ours = [&] { ops::gemm(ctx, d, ta, tb, tc, nullptr, nullptr, params); };
+            auto ours = [&] { ops::gemm(ctx, d, tc, nullptr, nullptr, ta, tb, nullptr, &params); };
             auto openblas = [&] {
                 cblas_sgemm(CblasRowMajor, c.ta ? CblasTrans : CblasNoTrans,
                             c.tb ? CblasTrans : CblasNoTrans, c.M, c.N, c.K, 1.f, A.data(), a_cols,

@@ -200,7 +200,7 @@ struct Tuner {
         try {
             ops::validate_gemm_params(p);
             for (ShapeCase& c : cases) {
-                ops::gemm(ctx, c.d, c.ta, c.tb, c.tc, nullptr, nullptr, p);
+                ops::gemm(ctx, c.d, c.tc, nullptr, nullptr, c.ta, c.tb, nullptr, &p);
                 const std::vector<float> got = ctx.read<float>(c.tc);
                 double err = 0;
                 for (std::size_t i = 0; i < got.size(); ++i)
@@ -229,7 +229,9 @@ struct Tuner {
         std::vector<float> out;
         std::vector<double> median_ratios;
         for (ShapeCase& c : cases) {
-            auto ours = [&] { ops::gemm(ctx, c.d, c.ta, c.tb, c.tc, nullptr, nullptr, p); };
+            auto ours = [&] {
+                ops::gemm(ctx, c.d, c.tc, nullptr, nullptr, c.ta, c.tb, nullptr, &p);
+            };
             // Process CPU time per call as well as wall time: on a shared machine the wall time
             // includes time other programs ran, the CPU time mostly does not.
             const double cpu0 = cpu_seconds();
@@ -291,7 +293,7 @@ struct Tuner {
             ctx.profiler().clear();
             ctx.profiler().set_enabled(true);
             for (int r = 0; r < opt.reps; ++r)
-                ops::gemm(ctx, c.d, c.ta, c.tb, c.tc, nullptr, nullptr, p);
+                ops::gemm(ctx, c.d, c.tc, nullptr, nullptr, c.ta, c.tb, nullptr, &p);
             ctx.finish();
             ctx.profiler().collect();
             ctx.profiler().set_enabled(false);

@@ -309,7 +309,7 @@ int main(int argc, char** argv) {
             if (want("sum_squares")) {
                 Result r{"sum_squares", shape, {}, {}, 4.0 * static_cast<double>(n)};
                 r.dev = time_device(
-                    ctx, [&] { ops::sum_squares(ctx, one, tx, ws); }, o.warmup, o.reps);
+                    ctx, [&] { ops::sum_squares(ctx, one, ws, tx); }, o.warmup, o.reps);
                 if (host) {
                     double sink = 0;
                     r.host = time_host(

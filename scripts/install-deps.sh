@@ -4,7 +4,7 @@
 # what runtime/ + kernels/ + their tests need (OpenCL and a compiler).
 set -euo pipefail
 
-core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers clinfo libgtest-dev)
+core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo libgtest-dev)
 icd=(pocl-opencl-icd)
 full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap
       libcgal-dev)

@@ -103,8 +103,8 @@ SelfCheckResult check_attention(Context& ctx) {
     ctx.write(tw, w);
     ctx.write(tmask, mask);
     ops::AttentionWorkspace ws;
-    ops::attention_forward(ctx, desc, tq, tk, tv, &tmask, tout, tlse);
-    ops::attention_backward(ctx, desc, tq, tk, tv, &tmask, tout, tlse, tw, tdq, tdk, tdv, ws);
+    ops::attention_forward(ctx, desc, tout, tlse, tq, tk, tv, &tmask);
+    ops::attention_backward(ctx, desc, tdq, tdk, tdv, ws, tw, tq, tk, tv, &tmask, tout, tlse);
 
     SelfCheckResult r;
     r.error = std::max(

@@ -35,7 +35,7 @@ double run_case(Context& ctx, const ops::GemmDesc& d) {
     ctx.write(tb, b);
     ctx.write(tbias, bias);
     const bool with_bias = d.epilogue != ops::GemmEpilogue::none;
-    ops::gemm(ctx, d, ta, tb, tc, with_bias ? &tbias : nullptr);
+    ops::gemm(ctx, d, tc, nullptr, nullptr, ta, tb, with_bias ? &tbias : nullptr);
     const std::vector<float> got = ctx.read<float>(tc);
 
     double err = 0, scale = 1;

@@ -20,8 +20,8 @@ SelfCheckResult check_reduce(Context& ctx) {
     ctx.write(tx, x);
     ctx.write(cols, std::vector<float>(C, 1.f));
     ops::column_sum(ctx, cols, tx, R, C);
-    ops::sum(ctx, s, tx, ws);
-    ops::sum_squares(ctx, ss, tx, ws);
+    ops::sum(ctx, s, ws, tx);
+    ops::sum_squares(ctx, ss, ws, tx);
     ops::clip_factor(ctx, factor, ss, 10.f);
 
     std::vector<double> ref_cols(C, 1.0);

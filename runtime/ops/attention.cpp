@@ -35,8 +35,11 @@ Layout resolve_layout(const char* op, const char* arg, int B, int len, int width
         fail(op, std::string(arg) + " token stride " + std::to_string(ts) +
                      " is smaller than heads * head_dim = " + std::to_string(width));
     const long rows = static_cast<long>(len - 1) * ts + width; // one batch item's span
-    const long bs = batch_stride == 0 ? static_cast<long>(len) * ts : batch_stride;
-    if (B > 1 && bs < rows)
+    if (batch_stride < 0 && batch_stride != kTightStride)
+        fail(op, std::string(arg) + " batch stride " + std::to_string(batch_stride) +
+                     " is negative (kTightStride = -1 means tight, 0 means broadcast)");
+    const long bs = batch_stride == kTightStride ? static_cast<long>(len) * ts : batch_stride;
+    if (B > 1 && bs != 0 && bs < rows)
         fail(op, std::string(arg) + " batch stride " + std::to_string(bs) +
                      " makes batch items overlap (one item spans " + std::to_string(rows) +
                      " elements)");
@@ -196,11 +199,13 @@ std::size_t attention_workspace_elements(const AttentionDesc& d) {
     return row_count(resolve("attention_workspace_elements", d));
 }
 
-void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& q, const Tensor& k,
-                       const Tensor& v, const Tensor* key_mask, const Tensor& out,
-                       const Tensor& lse, const AttentionParams* params) {
+void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& out,
+                       const Tensor& lse, const Tensor& q, const Tensor& k, const Tensor& v,
+                       const Tensor* key_mask, const AttentionParams* params) {
     const char* op = "attention_forward";
     const Resolved r = resolve(op, desc);
+    if (r.B > 1 && r.o.batch_stride == 0)
+        fail(op, "out cannot have batch stride 0 (broadcast) with batch > 1");
     check_tensors(op, r, q, k, v, key_mask, out, lse);
     AttentionParams p = checked_params(op, ctx, params, r.D);
     const Kernel& kern = attention_kernel(ctx, op, "attention_forward", p, r.D, params != nullptr);
@@ -211,13 +216,19 @@ void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& q,
                r.o.token_stride, r.o.batch_stride, key_mask ? 1 : 0, r.scale);
 }
 
-void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q, const Tensor& k,
-                        const Tensor& v, const Tensor* key_mask, const Tensor& out,
-                        const Tensor& lse, const Tensor& d_out, const Tensor& d_q,
-                        const Tensor& d_k, const Tensor& d_v, AttentionWorkspace& ws,
+void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& d_q,
+                        const Tensor& d_k, const Tensor& d_v, const AttentionWorkspace& ws,
+                        const Tensor& d_out, const Tensor& q, const Tensor& k, const Tensor& v,
+                        const Tensor* key_mask, const Tensor& out, const Tensor& lse,
                         const AttentionParams* params) {
     const char* op = "attention_backward";
     const Resolved r = resolve(op, desc);
+    // The gradients share their inputs' layouts; a broadcast input's gradient would be a sum
+    // over the batch, which these kernels do not form.
+    if (r.B > 1 && (r.q.batch_stride == 0 || r.k.batch_stride == 0 || r.v.batch_stride == 0 ||
+                    r.o.batch_stride == 0))
+        fail(op, "broadcast (batch stride 0) tensors have no per-item gradient layout: stack "
+                 "the items (tight batch stride) for the backward");
     check_tensors(op, r, q, k, v, key_mask, out, lse);
     require_elements(d_out, r.o.extent, DType::f32, op, "d_out");
     require_elements(d_q, r.q.extent, DType::f32, op, "d_q");
@@ -225,8 +236,9 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q
     require_elements(d_v, r.v.extent, DType::f32, op, "d_v");
     const AttentionParams given = checked_params(op, ctx, params, r.D);
     const std::size_t rows = row_count(r);
-    if (!ws.delta || ws.delta.dtype() != DType::f32 || ws.delta.numel() < rows)
-        ws.delta = ctx.tensor({static_cast<std::int64_t>(rows)}, DType::f32, "attention_delta");
+    // The caller's workspace, or the Context's counted scratch when none was given.
+    const Tensor delta = ws.delta ? ws.delta : ctx.scratch("attention.delta", rows, DType::f32);
+    require_elements(delta, rows, DType::f32, op, "workspace.delta");
     const Tensor& mask = key_mask ? *key_mask : q;
     const int has_mask = key_mask ? 1 : 0;
     const int BH = r.B * r.H;
@@ -236,21 +248,21 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& q
         attention_kernel(ctx, op, "attention_backward_delta", pd, r.D, params != nullptr);
     const std::size_t delta_local = std::min<std::size_t>(64, kd.max_work_group_size);
     ctx.launch(kd, Range(round_up(static_cast<std::size_t>(r.Tq), delta_local), BH),
-               Range(delta_local, 1), out, d_out, ws.delta, r.H, r.Tq, r.o.offset, r.o.token_stride,
+               Range(delta_local, 1), out, d_out, delta, r.H, r.Tq, r.o.offset, r.o.token_stride,
                r.o.batch_stride);
 
     const Kernel& kq =
         attention_kernel(ctx, op, "attention_backward_dq", pq, r.D, params != nullptr);
     ctx.launch(kq, blocks(r.Tq, pq.rows * pq.row_vecs, pq.work_group, BH), Range(pq.work_group, 1),
-               q, k, v, mask, d_out, lse, ws.delta, d_q, r.H, r.Tq, r.Tk, r.q.offset,
-               r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride,
-               r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride,
-               r.o.batch_stride, has_mask, r.scale);
+               q, k, v, mask, d_out, lse, delta, d_q, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
+               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
+               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
+               has_mask, r.scale);
 
     const Kernel& kkv =
         attention_kernel(ctx, op, "attention_backward_dkv", pkv, r.D, params != nullptr);
     ctx.launch(kkv, blocks(r.Tk, pkv.key_rows * pkv.key_vecs, pkv.work_group, BH),
-               Range(pkv.work_group, 1), q, k, v, mask, d_out, lse, ws.delta, d_k, d_v, r.H, r.Tq,
+               Range(pkv.work_group, 1), q, k, v, mask, d_out, lse, delta, d_k, d_v, r.H, r.Tq,
                r.Tk, r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride,
                r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset,
                r.o.token_stride, r.o.batch_stride, has_mask, r.scale);

@@ -19,12 +19,18 @@
 
 namespace gcray::ops {
 
+// A batch stride that means "tight": the item's length times its token stride.
+constexpr long kTightStride = -1;
+
 struct AttentionDesc {
     int batch = 1, heads = 1, q_len = 0, kv_len = 0, head_dim = 0;
     // Elements between consecutive tokens; 0 = heads * head_dim (tight).
     int q_token_stride = 0, k_token_stride = 0, v_token_stride = 0, o_token_stride = 0;
-    // Elements between consecutive batch items; 0 = tight (length * token stride).
-    long q_batch_stride = 0, k_batch_stride = 0, v_batch_stride = 0, o_batch_stride = 0;
+    // Elements between consecutive batch items: kTightStride (the default) = length * token
+    // stride; 0 = broadcast, every item reads the same tokens (forward only, never for out; e.g.
+    // one set of learned queries for every scene); otherwise the stride itself.
+    long q_batch_stride = kTightStride, k_batch_stride = kTightStride,
+         v_batch_stride = kTightStride, o_batch_stride = kTightStride;
     // Elements before the first one (e.g. H*D and 2*H*D for K and V inside a fused QKV buffer).
     long q_offset = 0, k_offset = 0, v_offset = 0, o_offset = 0;
     float scale = 0; // 0 = 1 / sqrt(head_dim)
@@ -49,8 +55,9 @@ AttentionParams attention_default_params(const DeviceInfo& d);
 // Head dims the kernels are built for.
 bool attention_head_dim_supported(int head_dim);
 
-// Scratch for the backward: delta = rowsum(dO * O), [B, H, Tq] f32. attention_backward allocates
-// it when empty or too small; pass one carved from an arena to avoid that.
+// Scratch for the backward: delta = rowsum(dO * O), [B, H, Tq] f32, attention_workspace_elements()
+// of them, carved by the caller from its arena. Left empty, the backward uses the Context's
+// scratch (which grows once and is counted in Context::counters().allocations).
 struct AttentionWorkspace {
     Tensor delta;
 };
@@ -60,27 +67,28 @@ std::size_t attention_workspace_elements(const AttentionDesc& d);
 // masked scores per query row, saved for the backward. key_mask may be null. params = null uses
 // attention_default_params(ctx.device()).
 void attention_forward(Context& ctx, const AttentionDesc& d,
-                       const Tensor& q,        // [B, Tq, *] (layout above)
+                       const Tensor& out,      // [B, Tq, *] (layout above)
+                       const Tensor& lse,      // [B, H, Tq] saved for the backward
+                       const Tensor& q,        // [B, Tq, *]
                        const Tensor& k,        // [B, Tk, *]
                        const Tensor& v,        // [B, Tk, *]
                        const Tensor* key_mask, // [B, Tk] i32 or null
-                       const Tensor& out,      // [B, Tq, *]
-                       const Tensor& lse,      // [B, H, Tq]
                        const AttentionParams* params = nullptr);
 
 // Gradients of the forward above given d_out; d_q, d_k, d_v are assigned (not accumulated).
 // Deterministic: the same inputs give bit-identical gradients.
 void attention_backward(Context& ctx, const AttentionDesc& d,
-                        const Tensor& q,        // [B, Tq, *]
-                        const Tensor& k,        // [B, Tk, *]
-                        const Tensor& v,        // [B, Tk, *]
-                        const Tensor* key_mask, // [B, Tk] i32 or null
-                        const Tensor& out,      // [B, Tq, *] from the forward
-                        const Tensor& lse,      // [B, H, Tq] from the forward
-                        const Tensor& d_out,    // [B, Tq, *] (layout of out)
-                        const Tensor& d_q,      // [B, Tq, *] (layout of q)
-                        const Tensor& d_k,      // [B, Tk, *] (layout of k)
-                        const Tensor& d_v,      // [B, Tk, *] (layout of v)
-                        AttentionWorkspace& ws, const AttentionParams* params = nullptr);
+                        const Tensor& d_q,            // [B, Tq, *] (layout of q)
+                        const Tensor& d_k,            // [B, Tk, *] (layout of k)
+                        const Tensor& d_v,            // [B, Tk, *] (layout of v)
+                        const AttentionWorkspace& ws, // delta, or empty (Context scratch)
+                        const Tensor& d_out,          // [B, Tq, *] (layout of out)
+                        const Tensor& q,              // [B, Tq, *]
+                        const Tensor& k,              // [B, Tk, *]
+                        const Tensor& v,              // [B, Tk, *]
+                        const Tensor* key_mask,       // [B, Tk] i32 or null
+                        const Tensor& out,            // [B, Tq, *] from the forward
+                        const Tensor& lse,            // [B, H, Tq] from the forward
+                        const AttentionParams* params = nullptr);
 
 } // namespace gcray::ops

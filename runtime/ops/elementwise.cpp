@@ -31,10 +31,14 @@ std::size_t check_btc(int B, int T, int C, const char* op) {
     return static_cast<std::size_t>(n);
 }
 
-void require_vectors(const RowVectors& v, int B, int C, const char* op, const char* arg) {
-    if (v.ld < C || v.offset < 0)
+// Inputs may broadcast one vector to every sample (ld = 0); outputs need a row per sample.
+void require_vectors(const RowVectors& v, int B, int C, const char* op, const char* arg,
+                     bool output = false) {
+    const bool broadcast = v.ld == 0 && !output;
+    if ((v.ld < C && !broadcast) || v.offset < 0)
         throw InvalidArgument(std::string(op) + ": argument '" + arg +
-                              "' needs ld >= " + std::to_string(C) + " and offset >= 0, got ld " +
+                              "' needs ld >= " + std::to_string(C) +
+                              (output ? "" : " (or 0: broadcast)") + " and offset >= 0, got ld " +
                               std::to_string(v.ld) + ", offset " + std::to_string(v.offset));
     const long long last = B == 0 ? 0 : v.offset + static_cast<long long>(B - 1) * v.ld + C;
     if (last > INT_MAX)
@@ -168,8 +172,8 @@ void modulate_backward(Context& ctx, const Tensor& dx, const RowVectors& d_shift
     const char* op = "modulate_backward";
     const std::size_t n = check_btc(B, T, C, op);
     require_elements(dx, n, DType::f32, op, "dx");
-    require_vectors(d_shift, B, C, op, "d_shift");
-    require_vectors(d_scale, B, C, op, "d_scale");
+    require_vectors(d_shift, B, C, op, "d_shift", true);
+    require_vectors(d_scale, B, C, op, "d_scale", true);
     require_elements(d_out, n, DType::f32, op, "d_out");
     require_elements(x, n, DType::f32, op, "x");
     require_vectors(scale, B, C, op, "scale");
@@ -199,7 +203,7 @@ void gated_add_backward(Context& ctx, const Tensor& d_y, const RowVectors& d_gat
     const char* op = "gated_add_backward";
     const std::size_t n = check_btc(B, T, C, op);
     require_elements(d_y, n, DType::f32, op, "d_y");
-    require_vectors(d_gate, B, C, op, "d_gate");
+    require_vectors(d_gate, B, C, op, "d_gate", true);
     require_elements(d_out, n, DType::f32, op, "d_out");
     require_elements(y, n, DType::f32, op, "y");
     require_vectors(gate, B, C, op, "gate");

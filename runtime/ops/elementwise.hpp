@@ -23,7 +23,8 @@ void scale(Context& ctx, const Tensor& out, const Tensor& in, float alpha, long 
 // of a DiT block's [B, 6C] adaLN projection are {proj, 6C, k * C} for k = 0..5, used in place.
 struct RowVectors {
     Tensor t;
-    int ld = 0;     // elements between consecutive samples (>= the vector length)
+    int ld = 0;     // elements between consecutive samples (>= the vector length); 0 = one
+                    // vector broadcast to every sample (inputs only)
     int offset = 0; // element of (0, 0)
 };
 

@@ -93,13 +93,58 @@ std::vector<std::string> gemm_defines(const GemmParams& p) {
     return d.list();
 }
 
-void gemm(Context& ctx, const GemmDesc& d, const Tensor& A, const Tensor& B, const Tensor& C,
-          const Tensor* bias, const Tensor* pre_gelu) {
-    gemm(ctx, d, A, B, C, bias, pre_gelu, gemm_default_params(ctx.device()));
+namespace {
+
+// The packed panels one call needs: B always, A when it is transposed, the tiled path runs, or
+// the parameters ask for it.
+struct PackPlan {
+    int panel_a = 0, panel_b = 0, Kp = 0, panels_a = 0, panels_b = 0;
+    int batch_a = 1, batch_b = 1;
+    bool pack_a = false;
+    std::int64_t packed_a_one = 0, packed_b_one = 0; // elements per batch item
+    std::int64_t b_elements() const { return packed_b_one * batch_b; }
+    std::int64_t a_offset() const { return static_cast<std::int64_t>(round_up(b_elements(), 16)); }
+    std::int64_t elements() const { return a_offset() + (pack_a ? packed_a_one * batch_a : 0); }
+};
+
+PackPlan pack_plan(const GemmDesc& d, const GemmParams& p) {
+    PackPlan pl;
+    pl.panel_a = p.tiled ? p.mwg : p.mr;
+    pl.panel_b = p.tiled ? p.nwg : p.vw * p.nv;
+    pl.Kp = p.tiled ? static_cast<int>(round_up(d.K, p.kwg)) : d.K;
+    pl.panels_a = static_cast<int>(ceil_div(d.M, pl.panel_a));
+    pl.panels_b = static_cast<int>(ceil_div(d.N, pl.panel_b));
+    pl.batch_b = d.stride_b == 0 ? 1 : d.batch;
+    pl.batch_a = d.stride_a == 0 ? 1 : d.batch;
+    pl.pack_a = p.tiled == 1 || d.trans_a || p.pack_a == 1;
+    pl.packed_b_one = static_cast<std::int64_t>(pl.panels_b) * pl.Kp * pl.panel_b;
+    pl.packed_a_one = static_cast<std::int64_t>(pl.panels_a) * pl.Kp * pl.panel_a;
+    checked_int(pl.packed_b_one * pl.batch_b, "packed B");
+    checked_int(pl.packed_a_one * pl.batch_a, "packed A");
+    return pl;
 }
 
-void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, const Tensor& C,
-          const Tensor* bias, const Tensor* pre_gelu, const GemmParams& p) {
+} // namespace
+
+std::size_t gemm_workspace_elements(const GemmDesc& d, const GemmParams& p) {
+    validate_gemm_params(p);
+    if (d.M < 1 || d.N < 1 || d.K < 1 || d.batch < 1)
+        fail("gemm_workspace_elements: M, N, K and batch must be positive");
+    return static_cast<std::size_t>(pack_plan(d, p).elements());
+}
+
+std::size_t gemm_workspace_elements(const DeviceInfo& device, const GemmDesc& d) {
+    return gemm_workspace_elements(d, gemm_default_params(device));
+}
+
+void gemm(Context& ctx, const GemmDesc& d, const Tensor& C, const Tensor& A, const Tensor& B) {
+    gemm(ctx, d, C, nullptr, nullptr, A, B, nullptr);
+}
+
+void gemm(Context& ctx, const GemmDesc& desc, const Tensor& C, const Tensor* pre_gelu,
+          const Tensor* workspace, const Tensor& A, const Tensor& B, const Tensor* bias,
+          const GemmParams* params) {
+    const GemmParams p = params != nullptr ? *params : gemm_default_params(ctx.device());
     validate_gemm_params(p);
     const int M = desc.M, N = desc.N, K = desc.K, batch = desc.batch;
     if (M < 1 || N < 1 || K < 1)
@@ -166,19 +211,26 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     const Tensor& pre_t = pre_gelu != nullptr ? *pre_gelu : C;
 
     const std::vector<std::string> defines = gemm_defines(p);
-    const int panel_a = p.tiled ? p.mwg : p.mr;
-    const int panel_b = p.tiled ? p.nwg : p.vw * p.nv;
-    const int Kp = p.tiled ? static_cast<int>(round_up(K, p.kwg)) : K;
-    const int panels_a = static_cast<int>(ceil_div(M, panel_a));
-    const int panels_b = static_cast<int>(ceil_div(N, panel_b));
+    const PackPlan plan = pack_plan(desc, p);
+    const int panel_a = plan.panel_a, panel_b = plan.panel_b, Kp = plan.Kp;
+    const int panels_a = plan.panels_a, panels_b = plan.panels_b;
+    // The caller's workspace (packed B, then packed A), else the Context's counted scratch.
+    Tensor ws;
+    if (workspace != nullptr) {
+        require(*workspace, plan.elements(), "workspace");
+        if (workspace->overlaps(A) || workspace->overlaps(B) || workspace->overlaps(C) ||
+            (bias != nullptr && workspace->overlaps(*bias)) ||
+            (pre_gelu != nullptr && workspace->overlaps(*pre_gelu)))
+            fail("the workspace must not overlap A, B, C, bias or pre_gelu");
+        ws = *workspace;
+    } else {
+        ws = ctx.scratch("gemm.packed", static_cast<std::size_t>(plan.elements()));
+    }
 
     // B is always packed: panels of panel_b columns, K-major, zero beyond N (and K).
-    const int batch_b = desc.stride_b == 0 ? 1 : batch;
-    const int packed_b_one =
-        checked_int(static_cast<std::int64_t>(panels_b) * Kp * panel_b, "packed B");
-    const Tensor Bp = ctx.scratch(
-        "gemm.packed_b", static_cast<std::size_t>(checked_int(
-                             static_cast<std::int64_t>(packed_b_one) * batch_b, "packed B batch")));
+    const int batch_b = plan.batch_b;
+    const int packed_b_one = static_cast<int>(plan.packed_b_one);
+    const Tensor Bp = ws.slice(0, {plan.b_elements()});
     // Packs a source whose K dimension is contiguous ("kc": B^T, row-major A).
     auto pack_kc = [&](const char* family_kernel, const Tensor& src, const Tensor& dst, int P,
                        int W, int ld, int src_stride, int items) {
@@ -202,16 +254,14 @@ void gemm(Context& ctx, const GemmDesc& desc, const Tensor& A, const Tensor& B, 
     }
 
     // A is read in place by gemm_reg when row-major; otherwise packed like B.
-    const bool pack_a = p.tiled == 1 || desc.trans_a || p.pack_a == 1;
-    const int batch_a = desc.stride_a == 0 ? 1 : batch;
+    const bool pack_a = plan.pack_a;
+    const int batch_a = plan.batch_a;
     Tensor Ap = A;
     int a_stride = stride_a;
     if (pack_a) {
-        const int packed_a_one =
-            checked_int(static_cast<std::int64_t>(panels_a) * Kp * panel_a, "packed A");
-        Ap = ctx.scratch("gemm.packed_a",
-                         static_cast<std::size_t>(checked_int(
-                             static_cast<std::int64_t>(packed_a_one) * batch_a, "packed A batch")));
+        const int packed_a_one = static_cast<int>(plan.packed_a_one);
+        Ap =
+            ws.slice(static_cast<std::size_t>(plan.a_offset()), {plan.packed_a_one * plan.batch_a});
         a_stride = desc.stride_a == 0 ? 0 : packed_a_one;
         if (desc.trans_a) {
             const Kernel& k = ctx.kernel("gemm", "gemm_pack_a_pc", defines);

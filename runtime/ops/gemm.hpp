@@ -60,14 +60,26 @@ void validate_gemm_params(const GemmParams& p);
 // The -D list kernels/gemm.cl is built with for these parameters.
 std::vector<std::string> gemm_defines(const GemmParams& p);
 
+// Elements of the workspace gemm() packs its panels into for this call shape (packed B, then
+// packed A when A is packed).
+std::size_t gemm_workspace_elements(const GemmDesc& d, const GemmParams& params);
+std::size_t gemm_workspace_elements(const DeviceInfo& device, const GemmDesc& d);
+
 // Row-major C[b] = epi(alpha * op(A[b]) * op(B[b]) + beta * C[b] (+ bias[N] broadcast over rows)).
 // bias_gelu applies GELU (tanh approximation: 0.5x(1+tanh(sqrt(2/pi)(x+0.044715x^3)))) last; when
 // pre_gelu is given, the value before GELU is also stored there (same layout as C) for backward.
-// With beta == 0, C is not read. C must not share memory with A or B.
-void gemm(Context& ctx, const GemmDesc& d, const Tensor& A, const Tensor& B, const Tensor& C,
-          const Tensor* bias = nullptr, const Tensor* pre_gelu = nullptr);
-// The same with explicit tunables (benchmarks and the tuner).
-void gemm(Context& ctx, const GemmDesc& d, const Tensor& A, const Tensor& B, const Tensor& C,
-          const Tensor* bias, const Tensor* pre_gelu, const GemmParams& params);
+// With beta == 0, C is not read. C, pre_gelu and the workspace must not overlap each other, A, B
+// or bias. workspace: gemm_workspace_elements() f32 elements from the caller's arena, or null for
+// the Context's scratch (grows once, counted). params: null for gemm_default_params().
+void gemm(Context& ctx, const GemmDesc& d,
+          const Tensor& C,         // [batch][M][ldc] at stride_c, written
+          const Tensor* pre_gelu,  // like C, saved for the backward (bias_gelu), or null
+          const Tensor* workspace, // packed panels, or null
+          const Tensor& A,         // op(A) [M, K] per item
+          const Tensor& B,         // op(B) [K, N] per item
+          const Tensor* bias,      // [N] for the bias epilogues, else null
+          const GemmParams* params = nullptr);
+// The plain product, C = alpha op(A) op(B) + beta C, on the Context's scratch.
+void gemm(Context& ctx, const GemmDesc& d, const Tensor& C, const Tensor& A, const Tensor& B);
 
 } // namespace gcray::ops

@@ -125,19 +125,19 @@ std::size_t reduce_workspace(const ReduceParams& p) {
     return static_cast<std::size_t>(std::max(p.groups, 1));
 }
 
-void sum(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
          float alpha, bool accumulate) {
-    sum(ctx, out, in, workspace, n, alpha, accumulate, reduce_params(ctx.device()));
+    sum(ctx, out, workspace, in, n, alpha, accumulate, reduce_params(ctx.device()));
 }
-void sum_squares(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum_squares(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
                  float alpha, bool accumulate) {
-    sum_squares(ctx, out, in, workspace, n, alpha, accumulate, reduce_params(ctx.device()));
+    sum_squares(ctx, out, workspace, in, n, alpha, accumulate, reduce_params(ctx.device()));
 }
-void sum(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
          float alpha, bool accumulate, const ReduceParams& p) {
     flat_reduce(ctx, out, in, workspace, n, alpha, accumulate, p, 0, "sum");
 }
-void sum_squares(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum_squares(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
                  float alpha, bool accumulate, const ReduceParams& p) {
     flat_reduce(ctx, out, in, workspace, n, alpha, accumulate, p, 1, "sum_squares");
 }

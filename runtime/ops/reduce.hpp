@@ -3,7 +3,7 @@
 // gradient-clipping factor, all without atomics and bit-identical from run to run.
 //
 // A clipped AdamW step without a host round trip:
-//   sum_squares(ctx, sumsq, grads, workspace);      // sumsq[0] = |g|^2
+//   sum_squares(ctx, sumsq, workspace, grads);      // sumsq[0] = |g|^2
 //   clip_factor(ctx, factor, sumsq, max_norm);      // factor[0] = min(1, max_norm / (|g| + 1e-6))
 //   adamw_step(ctx, params, grads, m, v, {..., factor});
 #pragma once
@@ -41,16 +41,16 @@ std::size_t reduce_workspace(const ReduceParams& params);
 
 // out[0] = alpha * sum(in[0:n]), or out[0] += that with accumulate. n < 0: in.numel().
 void sum(Context& ctx, const Tensor& out, // [1]
-         const Tensor& in,                // [n]
          const Tensor& workspace,         // reduce_workspace() elements
+         const Tensor& in,                // [n]
          long n = -1, float alpha = 1.f, bool accumulate = false);
 // out[0] = alpha * sum(in[0:n]^2), or out[0] += that with accumulate. n < 0: in.numel().
-void sum_squares(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace,
+void sum_squares(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in,
                  long n = -1, float alpha = 1.f, bool accumulate = false);
 // Both with explicit tunables.
-void sum(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
          float alpha, bool accumulate, const ReduceParams& params);
-void sum_squares(Context& ctx, const Tensor& out, const Tensor& in, const Tensor& workspace, long n,
+void sum_squares(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& in, long n,
                  float alpha, bool accumulate, const ReduceParams& params);
 
 // factor[0] = min(1, max_norm / (sqrt(sumsq[0]) + 1e-6)), on the device. A NaN sum of squares

@@ -154,7 +154,7 @@ TEST(AdamWClipped, GlobalNormClipOnDeviceMatchesHost) {
         c.step = step;
         const auto grad = test::random_floats(n, 200 + static_cast<unsigned>(step), -1.f, 1.f);
         test::upload_guarded(ctx, a.grad, grad);
-        ops::sum_squares(ctx, sumsq, a.grad.view, ws);
+        ops::sum_squares(ctx, sumsq, ws, a.grad.view);
         ops::clip_factor(ctx, factor, sumsq, max_norm);
         ops::adamw_step(ctx, a.param.view, a.grad.view, a.m.view, a.v.view, c);
 

@@ -323,7 +323,7 @@ ForwardRun device_forward(Context& ctx, const Problem& p, const DeviceProblem& t
     test::Guarded out = test::guarded(ctx, p.o_size), lse = test::guarded(ctx, rows);
     test::upload_guarded(ctx, out, out_init);
     test::upload_guarded(ctx, lse, {});
-    ops::attention_forward(ctx, p.desc, t.q, t.k, t.v, t.mask_ptr(), out.view, lse.view, params);
+    ops::attention_forward(ctx, p.desc, out.view, lse.view, t.q, t.k, t.v, t.mask_ptr(), params);
     ForwardRun r;
     r.out_buf = test::download_guarded(ctx, out);
     r.lse = test::download_guarded(ctx, lse);
@@ -419,8 +419,8 @@ BackwardRun device_backward(Context& ctx, const Problem& p, const DeviceProblem&
         test::upload_guarded(ctx, gv, grad_init_v);
     }
     ops::AttentionWorkspace ws;
-    ops::attention_backward(ctx, p.desc, t.q, t.k, t.v, t.mask_ptr(), out, lse, d_out, gq.view,
-                            gk.view, gv.view, ws, params);
+    ops::attention_backward(ctx, p.desc, gq.view, gk.view, gv.view, ws, d_out, t.q, t.k, t.v,
+                            t.mask_ptr(), out, lse, params);
     BackwardRun r;
     r.dq = test::download_guarded(ctx, gq);
     r.dk = p.fused() ? r.dq : test::download_guarded(ctx, gk);
@@ -591,31 +591,31 @@ TEST(AttentionErrors, UndersizedTensorsAreRejected) {
     SmallProblem s(ctx);
     Tensor small_q = ctx.tensor({2 * 5 * 64 - 1});
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, s.d, small_q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, s.d, s.out, s.lse, small_q, s.k, s.v, nullptr);
               }).find("'q'"),
               std::string::npos);
     Tensor small_lse = ctx.tensor({19});
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, s.d, s.q, s.k, s.v, nullptr, s.out, small_lse);
+                  ops::attention_forward(ctx, s.d, s.out, small_lse, s.q, s.k, s.v, nullptr);
               }).find("'lse'"),
               std::string::npos);
     Tensor float_mask = ctx.tensor({2, 9});
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, s.d, s.q, s.k, s.v, &float_mask, s.out, s.lse);
+                  ops::attention_forward(ctx, s.d, s.out, s.lse, s.q, s.k, s.v, &float_mask);
               }).find("'key_mask'"),
               std::string::npos);
     // A token stride with room for the layout of q but a buffer that is one batch item short.
     ops::AttentionDesc strided = s.d;
     strided.q_token_stride = 80;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, strided, s.q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, strided, s.out, s.lse, s.q, s.k, s.v, nullptr);
               }).find("'q'"),
               std::string::npos);
     ops::AttentionWorkspace ws;
     Tensor small_dv = ctx.tensor({2 * 9 * 64 - 3});
     EXPECT_NE(error_of([&] {
-                  ops::attention_backward(ctx, s.d, s.q, s.k, s.v, &s.mask, s.out, s.lse, s.out,
-                                          s.q, s.k, small_dv, ws);
+                  ops::attention_backward(ctx, s.d, s.q, s.k, small_dv, ws, s.out, s.q, s.k, s.v,
+                                          &s.mask, s.out, s.lse);
               }).find("'d_v'"),
               std::string::npos);
 }
@@ -626,31 +626,31 @@ TEST(AttentionErrors, BadDescriptorsAreRejected) {
     ops::AttentionDesc d = s.d;
     d.head_dim = 48;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, d, s.q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, d, s.out, s.lse, s.q, s.k, s.v, nullptr);
               }).find("head_dim 48 is unsupported"),
               std::string::npos);
     d = s.d;
     d.k_token_stride = 63;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, d, s.q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, d, s.out, s.lse, s.q, s.k, s.v, nullptr);
               }).find("k token stride 63"),
               std::string::npos);
     d = s.d;
     d.kv_len = 0;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, d, s.q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, d, s.out, s.lse, s.q, s.k, s.v, nullptr);
               }).find("must be >= 1"),
               std::string::npos);
     d = s.d;
     d.o_batch_stride = 10;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, d, s.q, s.k, s.v, nullptr, s.out, s.lse);
+                  ops::attention_forward(ctx, d, s.out, s.lse, s.q, s.k, s.v, nullptr);
               }).find("overlap"),
               std::string::npos);
     ops::AttentionParams bad;
     bad.rows = 3;
     EXPECT_NE(error_of([&] {
-                  ops::attention_forward(ctx, s.d, s.q, s.k, s.v, nullptr, s.out, s.lse, &bad);
+                  ops::attention_forward(ctx, s.d, s.out, s.lse, s.q, s.k, s.v, nullptr, &bad);
               }).find("params.rows"),
               std::string::npos);
 }

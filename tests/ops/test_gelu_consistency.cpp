@@ -30,7 +30,7 @@ TEST(GeluConsistency, FusedEpilogueMatchesStandaloneOp) {
     d.N = N;
     d.K = M;
     d.epilogue = ops::GemmEpilogue::bias_gelu;
-    ops::gemm(ctx, d, ta, tb, fused, &tbias, &pre);
+    ops::gemm(ctx, d, fused, &pre, nullptr, ta, tb, &tbias);
     ops::gelu_forward(ctx, alone, pre);
     const std::vector<float> f = test::download(ctx, fused), s = test::download(ctx, alone);
     EXPECT_TRUE(test::bit_identical(test::download(ctx, pre), b)) << "pre-activation changed";

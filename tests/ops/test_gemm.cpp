@@ -105,9 +105,9 @@ Outcome check_gemm(const GemmDesc& d, bool with_pre, const GemmParams* params = 
     const Tensor* bias_arg = with_bias ? &tbias : nullptr;
     const Tensor* pre_arg = with_pre ? &tp.view : nullptr;
     if (params)
-        ops::gemm(ctx, d, ta, tb, tc.view, bias_arg, pre_arg, *params);
+        ops::gemm(ctx, d, tc.view, pre_arg, nullptr, ta, tb, bias_arg, params);
     else
-        ops::gemm(ctx, d, ta, tb, tc.view, bias_arg, pre_arg);
+        ops::gemm(ctx, d, tc.view, pre_arg, nullptr, ta, tb, bias_arg);
 
     std::vector<double> refc(C0.begin(), C0.end()), refp(P0.begin(), P0.end());
     reference(d, A, B, bias, refc, refp);
@@ -324,7 +324,7 @@ TEST(Gemm, BetaZeroIgnoresNaNInC) {
     Tensor a = test::upload(ctx, std::vector<float>(20, 1.f));
     Tensor b = test::upload(ctx, std::vector<float>(24, 0.5f));
     Tensor c = test::upload(ctx, std::vector<float>(30, std::nanf("")));
-    ops::gemm(ctx, d, a, b, c);
+    ops::gemm(ctx, d, c, a, b);
     EXPECT_EQ(test::download(ctx, c), std::vector<float>(30, 2.f));
 }
 
@@ -338,11 +338,11 @@ TEST(Gemm, RepeatIsBitIdentical) {
     Tensor ta = test::upload(ctx, A), tb = test::upload(ctx, B), tbias = test::upload(ctx, bias);
     Tensor c1 = ctx.tensor({long(d.M) * d.N}), c2 = ctx.tensor({long(d.M) * d.N});
     Tensor p1 = ctx.tensor({long(d.M) * d.N}), p2 = ctx.tensor({long(d.M) * d.N});
-    ops::gemm(ctx, d, ta, tb, c1, &tbias, &p1);
+    ops::gemm(ctx, d, c1, &p1, nullptr, ta, tb, &tbias);
     // Another shape in between reuses the packing buffers.
     Tensor other = ctx.tensor({long(d.M) * 50});
-    ops::gemm(ctx, desc(d.M, 50, 3, false, true), ta, tb, other);
-    ops::gemm(ctx, d, ta, tb, c2, &tbias, &p2);
+    ops::gemm(ctx, desc(d.M, 50, 3, false, true), other, ta, tb);
+    ops::gemm(ctx, d, c2, &p2, nullptr, ta, tb, &tbias);
     EXPECT_TRUE(test::bit_identical(test::download(ctx, c1), test::download(ctx, c2)));
     EXPECT_TRUE(test::bit_identical(test::download(ctx, p1), test::download(ctx, p2)));
 }
@@ -365,7 +365,7 @@ class GemmErrors : public ::testing::Test {
     void expect_rejected(const GemmDesc& dd, const Tensor& ta, const Tensor& tb, const Tensor& tc,
                          const Tensor* tbias, const Tensor* tpre, const std::string& needle) {
         try {
-            ops::gemm(test::context(), dd, ta, tb, tc, tbias, tpre);
+            ops::gemm(test::context(), dd, tc, tpre, nullptr, ta, tb, tbias);
             ADD_FAILURE() << "expected InvalidArgument mentioning '" << needle << "'";
         } catch (const InvalidArgument& e) {
             EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
@@ -378,7 +378,7 @@ class GemmErrors : public ::testing::Test {
 TEST_F(GemmErrors, ExactSizesAreAccepted) {
     GemmDesc g = d;
     g.epilogue = GemmEpilogue::bias_gelu;
-    EXPECT_NO_THROW(ops::gemm(test::context(), g, a, b, c, &bias, &pre));
+    EXPECT_NO_THROW(ops::gemm(test::context(), g, c, &pre, nullptr, a, b, &bias));
 }
 
 TEST_F(GemmErrors, UndersizedBuffers) {
@@ -446,7 +446,7 @@ TEST_F(GemmErrors, BadDimensions) {
     g.ldc = 11;
     expect_rejected(g, a, b, test::context().tensor({100}), nullptr, nullptr, "stride_c");
     g.ldc = 12; // exactly fits: accepted
-    EXPECT_NO_THROW(ops::gemm(test::context(), g, a, b, test::context().tensor({100})));
+    EXPECT_NO_THROW(ops::gemm(test::context(), g, test::context().tensor({100}), a, b));
     g = d;
     g.stride_a = -1;
     expect_rejected(g, a, b, c, nullptr, nullptr, "negative");
@@ -469,10 +469,12 @@ TEST_F(GemmErrors, EpilogueArguments) {
 TEST_F(GemmErrors, InvalidParams) {
     GemmParams p;
     p.vw = 3;
-    EXPECT_THROW(ops::gemm(test::context(), d, a, b, c, nullptr, nullptr, p), InvalidArgument);
+    EXPECT_THROW(ops::gemm(test::context(), d, c, nullptr, nullptr, a, b, nullptr, &p),
+                 InvalidArgument);
     p = GemmParams{};
     p.tiled = 1;
     p.mwg = 30;
     p.mdimc = 8;
-    EXPECT_THROW(ops::gemm(test::context(), d, a, b, c, nullptr, nullptr, p), InvalidArgument);
+    EXPECT_THROW(ops::gemm(test::context(), d, c, nullptr, nullptr, a, b, nullptr, &p),
+                 InvalidArgument);
 }

@@ -49,9 +49,9 @@ float flat_device(bool squares, const std::vector<float>& in, float alpha, bool 
     test::upload_guarded(ctx, ws, {});
     const long n = static_cast<long>(in.size());
     if (squares)
-        ops::sum_squares(ctx, out.view, tin, ws.view, n, alpha, accumulate, p);
+        ops::sum_squares(ctx, out.view, ws.view, tin, n, alpha, accumulate, p);
     else
-        ops::sum(ctx, out.view, tin, ws.view, n, alpha, accumulate, p);
+        ops::sum(ctx, out.view, ws.view, tin, n, alpha, accumulate, p);
     test::download_guarded(ctx, ws);
     return test::download_guarded(ctx, out)[0];
 }
@@ -145,14 +145,14 @@ TEST(ReduceErrors, UndersizedArgumentsAreRejected) {
     Tensor ws = ctx.tensor({static_cast<std::int64_t>(ops::reduce_workspace(ctx.device()))});
     Tensor ws_small = ws.prefix({ws.dim(0) - 1});
     try {
-        ops::sum(ctx, one, in, ws, 101);
+        ops::sum(ctx, one, ws, in, 101);
         FAIL() << "expected InvalidArgument";
     } catch (const InvalidArgument& e) {
         EXPECT_NE(std::string(e.what()).find("sum"), std::string::npos) << e.what();
         EXPECT_NE(std::string(e.what()).find("'in'"), std::string::npos) << e.what();
     }
-    EXPECT_THROW(ops::sum_squares(ctx, one, in, ws_small), InvalidArgument);
-    EXPECT_THROW(ops::sum(ctx, in.prefix({0}), in, ws), InvalidArgument);
+    EXPECT_THROW(ops::sum_squares(ctx, one, ws_small, in), InvalidArgument);
+    EXPECT_THROW(ops::sum(ctx, in.prefix({0}), ws, in), InvalidArgument);
     EXPECT_THROW(ops::column_sum(ctx, one, in, 10, 10), InvalidArgument);
     EXPECT_THROW(ops::column_sum(ctx, in, in, 11, 10), InvalidArgument);
     EXPECT_THROW(ops::column_sum(ctx, in, in, -1, 10), InvalidArgument);
@@ -160,5 +160,5 @@ TEST(ReduceErrors, UndersizedArgumentsAreRejected) {
     EXPECT_THROW(ops::clip_factor(ctx, one, one, 0.f), InvalidArgument);
     ops::ReduceParams bad = ops::reduce_params(ctx.device());
     bad.local = 3;
-    EXPECT_THROW(ops::sum(ctx, one, in, ws, -1, 1.f, false, bad), InvalidArgument);
+    EXPECT_THROW(ops::sum(ctx, one, ws, in, -1, 1.f, false, bad), InvalidArgument);
 }

@@ -97,10 +97,10 @@ struct StandInStep {
         d.epilogue = ops::GemmEpilogue::bias_gelu;
         const Tensor& b = params.get("b");
         const Tensor& pre = act.get("pre");
-        ops::gemm(ctx, d, act.get("x"), params.get("w"), act.get("h"), &b, &pre);
+        ops::gemm(ctx, d, act.get("h"), &pre, nullptr, act.get("x"), params.get("w"), &b);
         ops::layernorm_forward(ctx, act.get("y"), act.get("mean"), act.get("rstd"), act.get("h"),
                                params.get("gamma"), params.get("beta"), M, N);
-        ops::sum_squares(ctx, act.get("loss"), act.get("y"), act.get("red_ws"), -1, 1.f / (M * N));
+        ops::sum_squares(ctx, act.get("loss"), act.get("red_ws"), act.get("y"), -1, 1.f / (M * N));
         ops::scale(ctx, act.get("dy"), act.get("y"), 2.f / (M * N));
         ops::layernorm_backward(ctx, act.get("dh"), grads.get("gamma"), grads.get("beta"),
                                 act.get("ln_ws"), act.get("dy"), act.get("h"), act.get("mean"),

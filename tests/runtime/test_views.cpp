@@ -229,8 +229,8 @@ TEST(OpsOnViews, ReductionsAndAdamWOnAParameterRange) {
     for (int pass = 0; pass < 2; ++pass) {
         const bool v = pass == 0;
         ops::column_sum(ctx, v ? cs : ocs, v ? pm : om, rows, cols);
-        ops::sum(ctx, v ? s1 : os1, v ? params : op, v ? ws : ows);
-        ops::sum_squares(ctx, v ? s2 : os2, v ? grads : og, v ? ws : ows);
+        ops::sum(ctx, v ? s1 : os1, v ? ws : ows, v ? params : op);
+        ops::sum_squares(ctx, v ? s2 : os2, v ? ws : ows, v ? grads : og);
         ops::clip_factor(ctx, v ? fac : ofac, v ? s2 : os2, 1.5f);
         ops::AdamWConfig cfg;
         cfg.lr = 0.01f;
@@ -276,8 +276,8 @@ TEST(OpsOnViews, GemmWithEpilogueAndBatches) {
     d.stride_b = K * N;
     d.stride_c = M * N;
     d.epilogue = ops::GemmEpilogue::bias_gelu;
-    ops::gemm(ctx, d, pa, pb, pc, &pbias, &ppre);
-    ops::gemm(ctx, d, oa, ob, oc, &obias, &opre);
+    ops::gemm(ctx, d, pc, &ppre, nullptr, pa, pb, &pbias);
+    ops::gemm(ctx, d, oc, &opre, nullptr, oa, ob, &obias);
     // Transposed A read through a view: A^T of the first item as a [K, M] matrix is not stored,
     // so use B's first K x N block as a stored [K, M=N] operand instead.
     ops::GemmDesc t;
@@ -287,8 +287,8 @@ TEST(OpsOnViews, GemmWithEpilogueAndBatches) {
     t.trans_a = true;
     t.lda = M;
     Tensor pat = pa.slice(0, {K, M}), oat = oa.slice(0, {K, M});
-    ops::gemm(ctx, t, pat, pb, pt);
-    ops::gemm(ctx, t, oat, ob, ot);
+    ops::gemm(ctx, t, pt, pat, pb);
+    ops::gemm(ctx, t, ot, oat, ob);
     EXPECT_TRUE(same(pc, oc));
     EXPECT_TRUE(same(ppre, opre));
     EXPECT_TRUE(same(pt, ot));
@@ -328,10 +328,10 @@ TEST(OpsOnViews, AttentionForwardBackwardFromAFusedQkvView) {
     ctx.write(om, mask);
     Tensor odo = test::upload(ctx, dout), odq = test::upload(ctx, Floats(B * T * 3 * C, 0.f));
     ops::AttentionWorkspace ows{ctx.tensor({i64(wsn)})};
-    ops::attention_forward(ctx, d, pq, pq, pq, &pm, po, pl);
-    ops::attention_forward(ctx, d, oq, oq, oq, &om, oo, ol);
-    ops::attention_backward(ctx, d, pq, pq, pq, &pm, po, pl, pdo, pdq, pdq, pdq, pws);
-    ops::attention_backward(ctx, d, oq, oq, oq, &om, oo, ol, odo, odq, odq, odq, ows);
+    ops::attention_forward(ctx, d, po, pl, pq, pq, pq, &pm);
+    ops::attention_forward(ctx, d, oo, ol, oq, oq, oq, &om);
+    ops::attention_backward(ctx, d, pdq, pdq, pdq, pws, pdo, pq, pq, pq, &pm, po, pl);
+    ops::attention_backward(ctx, d, odq, odq, odq, ows, odo, oq, oq, oq, &om, oo, ol);
     EXPECT_TRUE(same(po, oo));
     EXPECT_TRUE(same(pl, ol));
     EXPECT_TRUE(same(pdq, odq));
