@@ -11,8 +11,35 @@ namespace gcray::test {
 
 static constexpr float kSentinel = -7.25e30f;
 
+namespace {
+
+std::unique_ptr<Context>& shared_context() {
+    static std::unique_ptr<Context> ctx;
+    return ctx;
+}
+
+// Releases the shared context (its kernels, programs, buffers, queue) before main() returns.
+// Destroying it as a static object is too late: at exit() the main thread's thread_local objects
+// are destroyed before objects with static storage, and an OpenCL implementation may keep
+// per-thread state there. oclgrind's runtime does: every API call pushes its name onto a
+// thread_local std::stack, so a clRelease* made from a static destructor writes into that stack's
+// freed memory and glibc aborts the process after all tests passed ("corrupted double-linked
+// list").
+class ReleaseSharedContext : public ::testing::Environment {
+  public:
+    void TearDown() override { shared_context().reset(); }
+};
+
+// GoogleTest owns the environment; registering it during static initialisation is supported.
+[[maybe_unused]] ::testing::Environment* const release_shared_context =
+    ::testing::AddGlobalTestEnvironment(new ReleaseSharedContext);
+
+} // namespace
+
 Context& context() {
-    static std::unique_ptr<Context> ctx = std::make_unique<Context>();
+    std::unique_ptr<Context>& ctx = shared_context();
+    if (!ctx)
+        ctx = std::make_unique<Context>();
     return *ctx;
 }
 

@@ -14,7 +14,8 @@
 
 namespace gcray::test {
 
-// The context every test in this binary shares ($GCRAY_DEVICE selects the device).
+// The context every test in this binary shares ($GCRAY_DEVICE selects the device). It is created
+// on first use and released in a GoogleTest environment's TearDown, before main() returns.
 Context& context();
 
 // n floats uniform in [lo, hi) from a fixed seed.
