@@ -4,7 +4,8 @@
 # what runtime/ + kernels/ + their tests need (OpenCL and a compiler).
 set -euo pipefail
 
-core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers clinfo libgtest-dev)
+# oclgrind: the simulator scripts/test-oclgrind.sh runs the kernel tests on (access and race checks).
+core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers clinfo libgtest-dev oclgrind)
 icd=(pocl-opencl-icd)
 full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap
       libcgal-dev)
