@@ -83,6 +83,10 @@ count_diagnostics() { # <binary name> <log>
 }
 
 export OCLGRIND_NUM_THREADS="${OCLGRIND_NUM_THREADS:-2}"
+# gcray's on-disk program cache is on for this device; a fresh one per run keeps runs independent
+# (and out of ~/.cache) while still exercising the binary write path.
+export GCRAY_CACHE_DIR="$build/oclgrind-program-cache"
+rm -rf "$GCRAY_CACHE_DIR"
 failed=0
 start_all=$SECONDS
 printf "%-28s %-6s %7s %7s %8s\n" binary result tests errors wall

@@ -40,12 +40,15 @@ TEST(Programs, KeyIgnoresDefineOrderButNotValues) {
 TEST(Programs, SecondRequestIsServedFromMemory) {
     Context& ctx = test::context();
     const std::string src = "__kernel void k(__global float* x) { x[get_global_id(0)] = V; }";
-    const std::size_t builds = ctx.programs().builds();
+    // The first request builds, or loads the binary an earlier run left where the on-disk cache
+    // is on (devices other than PoCL and NVIDIA), so either count may be the one that grows.
+    auto fetches = [&] { return ctx.programs().builds() + ctx.programs().disk_hits(); };
+    const std::size_t before = fetches();
     cl_program a = ctx.programs().get_source("memo", src, {"-DV=3.0f"});
     const std::size_t hits = ctx.programs().memory_hits();
     cl_program b = ctx.programs().get_source("memo", src, {"-DV=3.0f"});
     EXPECT_EQ(a, b);
-    EXPECT_EQ(ctx.programs().builds(), builds + 1);
+    EXPECT_EQ(fetches(), before + 1);
     EXPECT_EQ(ctx.programs().memory_hits(), hits + 1);
 }
 
