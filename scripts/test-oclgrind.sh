@@ -113,7 +113,7 @@ for exe in "${binaries[@]}"; do
     "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')" "$note"
   if [[ $result == FAIL ]]; then
     tail -n +2 <<<"$report"
-    grep '^\[  FAILED  \]' "$log" | sort -u | sed 's/^/    /' || true
+    grep -E '^\[  FAILED  \] [^ ]+ \(' "$log" | sed 's/^/    /' || true
     echo "    log: $log"
   fi
 done
