@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <optional>
 
 namespace gcray::cli {
 
@@ -44,6 +45,9 @@ int run_selfcheck(const std::vector<std::string>& args) {
     const std::string only = opt.get("only");
     int failed = 0, ran = 0;
     std::string rows;
+    std::optional<ProfileScope> root;
+    if (!profile.empty())
+        root.emplace(ctx, "selfcheck");
     for (const SelfCheck& c : checks) {
         if (!only.empty() && c.name.find(only) == std::string::npos)
             continue;
@@ -53,6 +57,7 @@ int run_selfcheck(const std::vector<std::string>& args) {
         // A family that fails to build or launch on this device is a failed check, not the end
         // of the run: the other families still say whether they work here.
         try {
+            ProfileScope scope(ctx, c.name); // launches grouped per family
             r = c.run(ctx);
         } catch (const Error& e) {
             error_text = e.what();
@@ -83,10 +88,12 @@ int run_selfcheck(const std::vector<std::string>& args) {
     if (ran == 0)
         throw UsageError("no self-check matches --only '" + only + "'");
     if (!profile.empty()) {
+        root.reset();
         ctx.finish();
         ctx.profiler().collect();
         if (!json)
-            std::printf("\n%s", ctx.profiler().summary_table().c_str());
+            std::printf("\n%s\n%s", ctx.profiler().summary_table().c_str(),
+                        ctx.profiler().scope_table().c_str());
         ctx.profiler().write_chrome_trace(profile);
         if (!json)
             std::printf("trace written to %s\n", profile.c_str());
