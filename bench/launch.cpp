@@ -50,7 +50,8 @@ int main(int argc, char** argv) {
     ctx.write(a, bench::random_floats(elements, 1));
     ctx.write(b, bench::random_floats(elements, 2));
     const Kernel& k = ctx.kernel("elementwise", "axpby_f32");
-    const std::size_t local = std::min<std::size_t>(64, k.max_work_group_size);
+    // The local size the op itself uses, so the three paths launch the same work.
+    const std::size_t local = ops::elementwise_local_size(ctx.device());
     const float alpha = 0.5f, beta = 0.25f;
 
     // Correctness before timing: one launch of each path must give alpha a + beta b.
