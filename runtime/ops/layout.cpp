@@ -1,0 +1,130 @@
+// Launchers for kernels/layout.cl: descriptor and size checks, launch geometry.
+#include "runtime/ops/layout.hpp"
+
+#include <algorithm>
+#include <climits>
+#include <string>
+
+namespace gcray::ops {
+namespace {
+
+std::string str(long long v) {
+    return std::to_string(v);
+}
+
+// Work-items along the contiguous dimension per group: 16 on CPUs (PoCL runs a group as one
+// loop, vectorised across work-items), 64 on GPUs (coalesced), within the device limit.
+Range row_local(const DeviceInfo& d) {
+    return Range(std::min<std::size_t>(d.is_cpu() ? 16 : 64, d.max_work_group_size), 1);
+}
+
+std::size_t check_patch(const PatchDesc& d, const char* op) {
+    if (d.batch < 0 || d.channels < 1 || d.patch < 1 || d.height < 0 || d.width < 0 ||
+        d.height % d.patch != 0 || d.width % d.patch != 0)
+        throw InvalidArgument(std::string(op) +
+                              ": needs batch >= 0, channels >= 1, patch >= 1 and height, width "
+                              "multiples of patch; got N " +
+                              str(d.batch) + ", H " + str(d.height) + ", W " + str(d.width) +
+                              ", C " + str(d.channels) + ", P " + str(d.patch));
+    const long long n = static_cast<long long>(d.batch) * d.height * d.width * d.channels;
+    if (n > INT_MAX)
+        throw InvalidArgument(std::string(op) + ": " + str(n) +
+                              " elements exceed the 32-bit index range of the kernel");
+    return static_cast<std::size_t>(n);
+}
+
+void launch_patches(Context& ctx, const PatchDesc& d, const Tensor& out, const Tensor& in,
+                    const char* kernel) {
+    // One range row per patch row: N * Sy * Sx tokens of P rows = N * H * (W / P) rows.
+    const int rows = d.batch * d.height * (d.width / d.patch);
+    if (rows == 0)
+        return;
+    ctx.launch(ctx.kernel("layout", kernel),
+               Range(static_cast<std::size_t>(d.patch) * static_cast<std::size_t>(d.channels),
+                     static_cast<std::size_t>(rows)),
+               row_local(ctx.device()), out, in, rows, d.height, d.width, d.channels, d.patch);
+}
+
+std::size_t check_resample(const PlaneResampleDesc& d, const char* op, std::size_t* src_elems) {
+    if (d.batch < 0 || d.src_res < 2 || d.dst_res < 2 || d.channels < 1)
+        throw InvalidArgument(std::string(op) +
+                              ": needs batch >= 0, src_res >= 2, dst_res >= 2, channels >= 1; "
+                              "got B " +
+                              str(d.batch) + ", Rs " + str(d.src_res) + ", Rd " + str(d.dst_res) +
+                              ", C " + str(d.channels));
+    const long long planes = 3LL * d.batch;
+    const long long dst = planes * d.dst_res * d.dst_res * d.channels;
+    const long long src = planes * d.src_res * d.src_res * d.channels;
+    if (std::max(dst, src) > INT_MAX)
+        throw InvalidArgument(std::string(op) + ": " + str(std::max(dst, src)) +
+                              " elements exceed the 32-bit index range of the kernel");
+    *src_elems = static_cast<std::size_t>(src);
+    return static_cast<std::size_t>(dst);
+}
+
+void require_disjoint(const Tensor& a, const Tensor& b, const char* op, const char* an,
+                      const char* bn) {
+    if (a.overlaps(b))
+        throw InvalidArgument(std::string(op) + ": '" + an + "' must not overlap '" + bn + "'");
+}
+
+} // namespace
+
+long patch_tokens(const PatchDesc& d) {
+    return d.patch < 1 ? 0
+                       : static_cast<long>(d.batch) * (d.height / d.patch) * (d.width / d.patch);
+}
+
+void patchify(Context& ctx, const PatchDesc& d, const Tensor& tokens, const Tensor& images) {
+    const char* op = "patchify";
+    const std::size_t n = check_patch(d, op);
+    require_elements(tokens, n, DType::f32, op, "tokens");
+    require_elements(images, n, DType::f32, op, "images");
+    require_disjoint(tokens, images, op, "tokens", "images");
+    launch_patches(ctx, d, tokens, images, "patchify");
+}
+
+void unpatchify(Context& ctx, const PatchDesc& d, const Tensor& images, const Tensor& tokens) {
+    const char* op = "unpatchify";
+    const std::size_t n = check_patch(d, op);
+    require_elements(images, n, DType::f32, op, "images");
+    require_elements(tokens, n, DType::f32, op, "tokens");
+    require_disjoint(images, tokens, op, "images", "tokens");
+    launch_patches(ctx, d, images, tokens, "unpatchify");
+}
+
+void plane_resample(Context& ctx, const PlaneResampleDesc& d, const Tensor& dst,
+                    const Tensor& src) {
+    const char* op = "plane_resample";
+    std::size_t src_n = 0;
+    const std::size_t dst_n = check_resample(d, op, &src_n);
+    require_elements(dst, dst_n, DType::f32, op, "dst");
+    require_elements(src, src_n, DType::f32, op, "src");
+    require_disjoint(dst, src, op, "dst", "src");
+    const int K = 3 * d.batch;
+    if (K == 0)
+        return;
+    ctx.launch(
+        ctx.kernel("layout", "plane_resample"),
+        Range(static_cast<std::size_t>(d.channels), dst_n / static_cast<std::size_t>(d.channels)),
+        row_local(ctx.device()), dst, src, K, d.src_res, d.dst_res, d.channels);
+}
+
+void plane_resample_adjoint(Context& ctx, const PlaneResampleDesc& d, const Tensor& d_src,
+                            const Tensor& d_dst) {
+    const char* op = "plane_resample_adjoint";
+    std::size_t src_n = 0;
+    const std::size_t dst_n = check_resample(d, op, &src_n);
+    require_elements(d_src, src_n, DType::f32, op, "d_src");
+    require_elements(d_dst, dst_n, DType::f32, op, "d_dst");
+    require_disjoint(d_src, d_dst, op, "d_src", "d_dst");
+    const int K = 3 * d.batch;
+    if (K == 0)
+        return;
+    ctx.launch(
+        ctx.kernel("layout", "plane_resample_adjoint"),
+        Range(static_cast<std::size_t>(d.channels), src_n / static_cast<std::size_t>(d.channels)),
+        row_local(ctx.device()), d_src, d_dst, K, d.src_res, d.dst_res, d.channels);
+}
+
+} // namespace gcray::ops
