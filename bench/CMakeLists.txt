@@ -4,11 +4,17 @@ find_package(CLBlast REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
 # CGAL's AABB tree is the peer of our point-mesh distance (optional: header-only, Debian
-# libcgal-dev).
+# libcgal-dev). Missing, the bench still builds but times ours alone: say so at configure time.
 find_package(CGAL QUIET)
+if(NOT CGAL_FOUND)
+  message(WARNING "CGAL not found: bench_mesh_distance will run without its CGAL peer (CGAL's "
+                  "AABB-tree distance). Install it with: apt-get install libcgal-dev")
+endif()
 
 add_library(gcray_bench_support STATIC support/bench_util.cpp)
-target_link_libraries(gcray_bench_support PUBLIC gcray_runtime PRIVATE gcray_warnings)
+# OpenBLAS is public: the support library sets its thread count for every bench's host peers.
+target_link_libraries(gcray_bench_support PUBLIC gcray_runtime PkgConfig::OPENBLAS
+                      PRIVATE gcray_warnings)
 
 file(GLOB GCRAY_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(src IN LISTS GCRAY_BENCH_SOURCES)

@@ -66,8 +66,6 @@ int main(int argc, char** argv) {
     try {
         Context ctx(opt.device);
         bench::print_banner(ctx, "GEMM: ours vs OpenBLAS sgemm (host) vs CLBlast (same device)");
-        std::printf("# OpenBLAS threads: %d (%s)\n", openblas_get_num_threads(),
-                    openblas_get_config());
         const ops::GemmParams params = ops::gemm_default_params(ctx.device());
         std::printf("# our params (from %s): tiled=%d mr=%d vw=%d nv=%d wg=%d group_m=%d "
                     "l2_kib=%d pack_a=%d pack_t16=%d\n",

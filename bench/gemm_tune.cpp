@@ -480,20 +480,6 @@ std::string utc_date() {
     return buf;
 }
 
-// The first "model name" of /proc/cpuinfo, so a note names the host CPU even when the OpenCL
-// device name does not (empty elsewhere).
-std::string host_cpu() {
-    std::ifstream in("/proc/cpuinfo");
-    std::string line;
-    while (std::getline(in, line))
-        if (line.rfind("model name", 0) == 0) {
-            const std::size_t colon = line.find(':');
-            if (colon != std::string::npos && colon + 2 <= line.size())
-                return line.substr(colon + 2);
-        }
-    return "";
-}
-
 void write_entry(const std::string& path, const DeviceInfo& dev, bool exact_driver, bool by_min,
                  const SearchResult& r, const std::vector<ShapeCase>& cases) {
     std::ifstream probe(path);
@@ -507,7 +493,7 @@ void write_entry(const std::string& path, const DeviceInfo& dev, bool exact_driv
 
     std::vector<std::string> notes;
     const char* threads = std::getenv("POCL_MAX_PTHREAD_COUNT");
-    const std::string cpu = host_cpu();
+    const std::string cpu = bench::host_cpu();
     notes.push_back(utc_date() + " by bench_gemm_tune on " + dev.name +
                     (cpu.empty() ? "" : " (host CPU " + cpu + ")") + ", driver " +
                     dev.driver_version + ", " + std::to_string(dev.compute_units) + " CU" +
@@ -581,8 +567,7 @@ int main(int argc, char** argv) {
         const DeviceInfo& dev = ctx.device();
         const ops::GemmParams defaults = ops::gemm_default_params(dev);
         const ops::GemmParams builtin = ops::gemm_builtin_params(dev);
-        std::printf("# OpenBLAS threads: %d\n# defaults from %s: %s\n", openblas_get_num_threads(),
-                    ops::gemm_params_origin(dev).c_str(),
+        std::printf("# defaults from %s: %s\n", ops::gemm_params_origin(dev).c_str(),
                     format_tuning_entry({"gemm", vendor_family(dev), dev.name, "*",
                                          ops::gemm_param_fields(defaults), ""})
                         .c_str());

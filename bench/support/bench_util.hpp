@@ -1,9 +1,12 @@
 // Shared pieces of the bench/ programs: command-line options, median timing of host and device
-// work, the device banner, and CSV output.
+// work, the device banner with the host thread count the peers use, result checks run before
+// anything is timed, cache sizes for bandwidth rows, and CSV output.
 #pragma once
 
 #include "runtime/context.hpp"
 
+#include <algorithm>
+#include <cstddef>
 #include <cstdio>
 #include <functional>
 #include <string>
@@ -33,8 +36,73 @@ Timing time_host(const std::function<void()>& fn, int warmup, int reps);
 // Wall-clock timing of device work: fn enqueues, then the queue is drained inside the timing.
 Timing time_device(Context& ctx, const std::function<void()>& fn, int warmup, int reps);
 
-// "device: ..." plus the PoCL thread count when set, so a result names what produced it.
+// Host peers run on as many threads as the device: POCL_MAX_PTHREAD_COUNT when set (PoCL's
+// worker threads), else the device's compute units. A peer on more threads than the device would
+// make the device look slow, on fewer fast.
+struct HostThreads {
+    int count = 1;      // threads the host peers use
+    std::string source; // where the count came from, for the banner
+    int openblas = 0;   // what OpenBLAS reports after being set to `count`
+};
+// Decides the count, sets OpenBLAS to it (openblas_set_num_threads, which overrides
+// OPENBLAS_NUM_THREADS) and remembers it for host_threads() and parallel_for().
+HostThreads match_host_threads(const Context& ctx);
+// The count of the last match_host_threads() (print_banner calls it); 1 before.
+int host_threads();
+// body(t, begin, end) for t < host_threads() over [t n / threads, (t + 1) n / threads), one
+// thread each (the caller's thread runs t = 0); one range when n < threads.
+void parallel_ranges(std::size_t n, const std::function<void(int, std::size_t, std::size_t)>& body);
+// The same without the thread index.
+void parallel_for(std::size_t n, const std::function<void(std::size_t, std::size_t)>& body);
+
+// The host CPU's model name (/proc/cpuinfo), "" when unknown.
+std::string host_cpu();
+
+// "# what", the device, the host CPU and the thread counts of the device and of the host peers
+// (OpenBLAS included), so a result names what produced it. Calls match_host_threads(ctx).
 void print_banner(const Context& ctx, const char* what);
+
+// Result checks, run once before timing: |got - ref| <= atol + rtol * |ref| element-wise (a NaN
+// or inf where the reference is finite fails). `worst` is the largest |got - ref| / (atol + rtol
+// |ref|), so <= 1 passes.
+struct Check {
+    std::size_t n = 0, bad = 0;
+    std::size_t first_bad = 0, worst_at = 0;
+    double max_abs = 0, worst = 0;
+    double got_at_first = 0, ref_at_first = 0;
+    bool ok() const { return bad == 0; }
+    // "max|diff| 1.2e-06, worst 0.12 of tolerance" or, failing, also the count and first mismatch.
+    std::string describe() const;
+};
+Check check_close(const float* got, const double* ref, std::size_t n, double atol, double rtol);
+Check check_close(const float* got, const float* ref, std::size_t n, double atol, double rtol);
+inline Check check_close(const std::vector<float>& got, const std::vector<double>& ref, double atol,
+                         double rtol) {
+    return check_close(got.data(), ref.data(), std::min(got.size(), ref.size()), atol, rtol);
+}
+inline Check check_close(const std::vector<float>& got, const std::vector<float>& ref, double atol,
+                         double rtol) {
+    return check_close(got.data(), ref.data(), std::min(got.size(), ref.size()), atol, rtol);
+}
+// The worse of two checks (more failures, else the larger `worst`), for one verdict over
+// several outputs.
+Check worse(const Check& a, const Check& b);
+
+// The CPU's data caches (L1d, L2, L3 as /sys/devices/system/cpu/cpu0/cache/index*/ says), so
+// a bandwidth row can say whether its working set was cache-resident.
+struct CacheLevel {
+    int level = 0;
+    std::size_t bytes = 0; // one instance
+    int shared_by = 1;     // CPUs sharing one instance (shared_cpu_list)
+};
+const std::vector<CacheLevel>& data_caches();
+// "L1d 32 KiB x2, L2 512 KiB x2, L3 8 MiB x1" (sizes per instance x instances in reach).
+std::string describe_caches();
+// Where a working set of `bytes` fits: "L1", "L2", "L3" (within the total over the instances in
+// reach) or "DRAM"; "?" when the caches are unknown.
+std::string fits_in(std::size_t bytes);
+// "1.5 MiB" style sizes.
+std::string bytes_text(double bytes);
 
 // Appends rows to a CSV file, writing the header when the file is new or empty.
 class Csv {
