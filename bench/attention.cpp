@@ -3,8 +3,11 @@
 // OpenBLAS sgemm and a host softmax, all measured in one run. Self-attention, batch 1, 4 heads,
 // head dim 32 and 64, sequence 64..2048. Forward FLOPs are counted as 4*B*H*T^2*D (the two
 // GEMMs), backward as 8*B*H*T^2*D (the four GEMMs of the composition; the fused backward also
-// recomputes the scores, which is not counted). Each result is checked against the OpenBLAS one
-// before it is timed.
+// recomputes the scores, which is not counted). Before anything is timed, every implementation
+// (the OpenBLAS one included) is checked against a double-precision host attention on as many
+// heads as a fixed budget allows (all of them up to T = 1024 at D = 64), and the device ones also
+// against the OpenBLAS result on every head; one that fails is reported and not timed, and the
+// program exits with 2.
 #include "runtime/ops/attention.hpp"
 #include "bench/support/bench_util.hpp"
 
@@ -49,24 +52,19 @@ struct BenchShape {
     double fwd_flops() const { return 4.0 * B * H * double(T) * T * D; }
 };
 
-// Host rows split over the cores, like OpenBLAS's GEMM threads.
+// Host rows split over as many threads as the device has (bench::host_threads()), like
+// OpenBLAS's GEMM threads.
 template <class RowFn>
 void host_rows(int rows, const RowFn& fn) {
-    const int threads =
-        static_cast<int>(std::max(1u, std::min(8u, std::thread::hardware_concurrency())));
-    if (threads == 1 || rows < 64) {
+    if (rows < 64) {
         for (int r = 0; r < rows; ++r)
             fn(r);
         return;
     }
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t)
-        pool.emplace_back([&, t] {
-            for (int r = t * rows / threads; r < (t + 1) * rows / threads; ++r)
-                fn(r);
-        });
-    for (std::thread& th : pool)
-        th.join();
+    bench::parallel_for(static_cast<std::size_t>(rows), [&](std::size_t r0, std::size_t r1) {
+        for (std::size_t r = r0; r < r1; ++r)
+            fn(static_cast<int>(r));
+    });
 }
 
 // The host softmax must be a fair peer: the build targets baseline x86-64 and libm's expf is
@@ -253,12 +251,121 @@ std::vector<float> tokens_from_heads(const std::vector<float>& hm, const BenchSh
 }
 #endif
 
-double max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
-    double m = 0;
-    for (std::size_t i = 0; i < a.size(); ++i)
-        m = std::max(m, std::fabs(double(a[i]) - double(b[i])));
-    return m;
+// Double-precision attention of the first `heads` heads (naive softmax per row), forward and
+// backward, in the token-major layout cut down to those heads: [T, heads * D]; lse is
+// [heads, T]. Independent of both compositions and of the fused kernels.
+struct DoubleReference {
+    int heads = 0;
+    std::vector<double> out, lse, dq, dk, dv;
+};
+
+DoubleReference double_reference(const BenchShape& s, int heads, double scale, const float* q,
+                                 const float* k, const float* v, const float* d_out) {
+    const int T = s.T, D = s.D, W = s.width(), w = heads * D;
+    DoubleReference r;
+    r.heads = heads;
+    const std::size_t n = static_cast<std::size_t>(T) * static_cast<std::size_t>(w);
+    r.out.assign(n, 0.0);
+    r.dq.assign(n, 0.0);
+    r.dk.assign(n, 0.0);
+    r.dv.assign(n, 0.0);
+    r.lse.assign(static_cast<std::size_t>(heads) * static_cast<std::size_t>(T), 0.0);
+    auto at = [](int token, int width, int col) {
+        return static_cast<std::size_t>(token) * static_cast<std::size_t>(width) +
+               static_cast<std::size_t>(col);
+    };
+    // Heads are independent and write disjoint columns: one range of heads per thread.
+    bench::parallel_for(static_cast<std::size_t>(heads), [&](std::size_t h0, std::size_t h1) {
+        std::vector<double> p(static_cast<std::size_t>(T)), dp(p.size());
+        for (int h = static_cast<int>(h0); h < static_cast<int>(h1); ++h)
+            for (int i = 0; i < T; ++i) {
+                const float* qi = q + at(i, W, h * D);
+                const float* doi = d_out + at(i, W, h * D);
+                double mx = -INFINITY;
+                for (int j = 0; j < T; ++j) {
+                    const float* kj = k + at(j, W, h * D);
+                    double dot = 0;
+                    for (int d = 0; d < D; ++d)
+                        dot += double(qi[d]) * double(kj[d]);
+                    p[j] = dot * scale;
+                    mx = std::max(mx, p[j]);
+                }
+                double sum = 0;
+                for (int j = 0; j < T; ++j)
+                    sum += p[j] = std::exp(p[j] - mx);
+                r.lse[static_cast<std::size_t>(h) * T + i] = mx + std::log(sum);
+                double* oi = &r.out[at(i, w, h * D)];
+                double delta = 0;
+                for (int j = 0; j < T; ++j) {
+                    p[j] /= sum;
+                    const float* vj = v + at(j, W, h * D);
+                    double dot = 0;
+                    for (int d = 0; d < D; ++d) {
+                        oi[d] += p[j] * double(vj[d]);
+                        dot += double(doi[d]) * double(vj[d]);
+                    }
+                    dp[j] = dot;
+                    delta += p[j] * dot;
+                }
+                double* dqi = &r.dq[at(i, w, h * D)];
+                for (int j = 0; j < T; ++j) {
+                    const double ds = p[j] * (dp[j] - delta) * scale;
+                    const float* kj = k + at(j, W, h * D);
+                    double* dkj = &r.dk[at(j, w, h * D)];
+                    double* dvj = &r.dv[at(j, w, h * D)];
+                    for (int d = 0; d < D; ++d) {
+                        dqi[d] += ds * double(kj[d]);
+                        dkj[d] += ds * double(qi[d]);
+                        dvj[d] += p[j] * double(doi[d]);
+                    }
+                }
+            }
+    });
+    return r;
 }
+
+// Heads the double reference covers: all of them while H * T^2 * D stays within 2^28 (about a
+// second of double loops on two cores), else as many as fit, at least one. The OpenBLAS check
+// covers every head.
+int heads_to_check(const BenchShape& s) {
+    const double per_head = double(s.T) * s.T * s.D;
+    return std::max(1, std::min(s.H, static_cast<int>(double(1 << 28) / per_head)));
+}
+
+// The first `heads` heads of a token-major [T, H * D] tensor: [T, heads * D].
+std::vector<float> first_heads(const std::vector<float>& x, const BenchShape& s, int heads) {
+    const std::size_t w = static_cast<std::size_t>(heads) * static_cast<std::size_t>(s.D);
+    std::vector<float> out(static_cast<std::size_t>(s.T) * w);
+    for (int i = 0; i < s.T; ++i)
+        std::copy_n(&x[static_cast<std::size_t>(i) * static_cast<std::size_t>(s.width())], w,
+                    &out[static_cast<std::size_t>(i) * w]);
+    return out;
+}
+
+// Tolerance of a float attention against the double one, relative to the largest magnitude of
+// the tensor (gradients of long sequences are small everywhere). The outputs sum T weighted
+// terms, and the errors seen on PoCL grow like sqrt(T): ~5e-8 sqrt(T) of the largest value for
+// every implementation here at D 32 and 64. The bound leaves a factor 10 for other devices' exp
+// and summation orders; a wrong mask, scale or tile edge is off by far more.
+double attention_tolerance(const BenchShape& s) {
+    return 5e-7 * std::sqrt(double(s.T));
+}
+
+template <class Ref>
+bench::Check check_scaled(const std::vector<float>& got, const std::vector<Ref>& ref, double tol) {
+    double scale = 0;
+    for (const Ref& x : ref)
+        scale = std::max(scale, std::fabs(double(x)));
+    return bench::check_close(got, ref, tol * std::max(scale, 1e-30), tol);
+}
+
+// One implementation's checks for one pass: against the double reference (checked heads) and,
+// for device implementations, against the OpenBLAS composition (every head).
+struct Verdict {
+    bench::Check vs_f64, vs_openblas;
+    bool against_openblas = false;
+    bool ok() const { return vs_f64.ok() && (!against_openblas || vs_openblas.ok()); }
+};
 
 std::vector<int> parse_list(const std::string& s) {
     std::vector<int> v;
@@ -278,22 +385,39 @@ struct Row {
     const char* impl;
     bench::Timing t;
     double flops;
-    double fused_ms; // the fused kernel's time for the same pass, for the ratio
-    double error;    // max abs difference to the OpenBLAS result (-1: the reference itself)
+    double fused_ms; // the fused kernel's time for the same pass (NaN when it was not timed)
+    Verdict verdict;
+    double others; // percent of the machine other processes used while the case was timed
 };
 
 void report(bench::Csv& csv, const BenchShape& s, const Row& r) {
+    const Verdict& v = r.verdict;
+    if (!v.ok()) {
+        std::printf("%-4s T=%-5d D=%-3d %-17s MISMATCH, not timed: vs f64 %s", r.pass, s.T, s.D,
+                    r.impl, v.vs_f64.describe().c_str());
+        if (v.against_openblas)
+            std::printf("; vs OpenBLAS %s", v.vs_openblas.describe().c_str());
+        std::printf("\n");
+        csv.row({r.pass, std::to_string(s.B), std::to_string(s.H), std::to_string(s.T),
+                 std::to_string(s.D), r.impl, "", "", "", bench::fmt(v.vs_f64.max_abs, 8),
+                 bench::fmt(v.vs_f64.worst, 3),
+                 v.against_openblas ? bench::fmt(v.vs_openblas.worst, 3) : "", "0", ""});
+        return;
+    }
     const double gflops = r.flops / (r.t.median_ms * 1e6);
     const double ratio = r.t.median_ms / r.fused_ms; // > 1: the fused kernel is faster
-    std::printf("%-4s T=%-5d D=%-3d %-16s %9.3f ms %8.2f GFLOP/s  fused speedup %6.2fx", r.pass,
-                s.T, s.D, r.impl, r.t.median_ms, gflops, ratio);
-    if (r.error >= 0)
-        std::printf("  max|diff| vs OpenBLAS %.2e", r.error);
-    std::printf("\n");
-    if (csv.enabled())
-        csv.row({r.pass, std::to_string(s.B), std::to_string(s.H), std::to_string(s.T),
-                 std::to_string(s.D), r.impl, bench::fmt(r.t.median_ms, 4), bench::fmt(gflops, 2),
-                 bench::fmt(ratio, 3), r.error >= 0 ? bench::fmt(r.error, 8) : ""});
+    std::printf("%-4s T=%-5d D=%-3d %-17s %9.3f ms %8.2f GFLOP/s  fused speedup %6.2fx  "
+                "check f64 %.2f",
+                r.pass, s.T, s.D, r.impl, r.t.median_ms, gflops, ratio, v.vs_f64.worst);
+    if (v.against_openblas)
+        std::printf(" oblas %.2f", v.vs_openblas.worst);
+    std::printf("  others %3.0f%%\n", r.others);
+    std::fflush(stdout);
+    csv.row({r.pass, std::to_string(s.B), std::to_string(s.H), std::to_string(s.T),
+             std::to_string(s.D), r.impl, bench::fmt(r.t.median_ms, 4), bench::fmt(gflops, 2),
+             bench::fmt(ratio, 3), bench::fmt(v.vs_f64.max_abs, 8), bench::fmt(v.vs_f64.worst, 3),
+             v.against_openblas ? bench::fmt(v.vs_openblas.worst, 3) : "", "1",
+             bench::fmt(r.others, 0)});
 }
 
 } // namespace
@@ -335,6 +459,7 @@ int main(int argc, char** argv) {
         }
     }
 
+    int mismatches = 0;
     try {
         Context ctx(o.device);
         bench::print_banner(ctx, "attention: fused vs GEMM+softmax+GEMM (ours, OpenBLAS)");
@@ -350,8 +475,13 @@ int main(int argc, char** argv) {
             params.rows, params.keys, params.key_rows, params.queries, params.work_group,
             params.use_local, params.d_unroll, params.row_vecs, params.key_vecs, rounds, o.reps,
             o.warmup);
+        std::printf("# checks before timing: every implementation vs a double-precision host "
+                    "attention (out, lse, d_q, d_k, d_v; 'f64'), device ones also vs the OpenBLAS "
+                    "composition on every head ('oblas'); numbers are the worst error as a "
+                    "fraction of the tolerance (pass <= 1); a failing one is not timed\n");
         bench::Csv csv(o.csv, "pass,batch,heads,seq,head_dim,impl,median_ms,gflops,"
-                              "fused_speedup,max_abs_diff_vs_openblas");
+                              "fused_speedup,max_abs_diff_vs_f64,worst_of_tol_vs_f64,"
+                              "worst_of_tol_vs_openblas,verified,others_cpu_pct");
 
         for (int D : dims)
             for (int T : seqs) {
@@ -381,12 +511,51 @@ int main(int argc, char** argv) {
                 desc.q_len = desc.kv_len = T;
                 desc.head_dim = D;
 
-                // OpenBLAS reference results first: every device result is checked against it.
+                // References first: the double one on the checked heads, the OpenBLAS
+                // composition (float, every head) that the device results are also held to.
+                const int checked = heads_to_check(s);
+                const double tol = attention_tolerance(s);
+                const DoubleReference dref = double_reference(s, checked, scale, hq.data(),
+                                                              hk.data(), hv.data(), hdo.data());
+                std::printf("# T=%d D=%d: f64 reference on %d of %d heads, tolerance %.2e x "
+                            "max|ref| + %.2e x |ref|\n",
+                            T, D, checked, s.H, tol, tol);
                 HostComposition host{s, scale, {}, {}};
-                std::vector<float> ref_out(n), ref_dq(n), ref_dk(n), ref_dv(n);
-                host.forward(hq.data(), hk.data(), hv.data(), ref_out.data());
-                host.backward(hq.data(), hk.data(), hv.data(), hdo.data(), ref_dq.data(),
-                              ref_dk.data(), ref_dv.data());
+                std::vector<float> ob_out(n), ob_dq(n), ob_dk(n), ob_dv(n);
+                host.forward(hq.data(), hk.data(), hv.data(), ob_out.data());
+                host.backward(hq.data(), hk.data(), hv.data(), hdo.data(), ob_dq.data(),
+                              ob_dk.data(), ob_dv.data());
+
+                auto forward_verdict = [&](const std::vector<float>& o_tok,
+                                           const std::vector<float>* lse_hm, bool vs_ob) {
+                    Verdict r;
+                    r.vs_f64 = check_scaled(first_heads(o_tok, s, checked), dref.out, tol);
+                    if (lse_hm) {
+                        const std::vector<float> l(
+                            lse_hm->begin(),
+                            lse_hm->begin() + static_cast<std::ptrdiff_t>(dref.lse.size()));
+                        r.vs_f64 = bench::worse(r.vs_f64, check_scaled(l, dref.lse, tol));
+                    }
+                    r.against_openblas = vs_ob;
+                    if (vs_ob)
+                        r.vs_openblas = check_scaled(o_tok, ob_out, 2 * tol);
+                    return r;
+                };
+                auto backward_verdict = [&](const std::vector<float>& gq,
+                                            const std::vector<float>& gk,
+                                            const std::vector<float>& gv, bool vs_ob) {
+                    Verdict r;
+                    r.vs_f64 = bench::worse(
+                        bench::worse(check_scaled(first_heads(gq, s, checked), dref.dq, tol),
+                                     check_scaled(first_heads(gk, s, checked), dref.dk, tol)),
+                        check_scaled(first_heads(gv, s, checked), dref.dv, tol));
+                    r.against_openblas = vs_ob;
+                    if (vs_ob)
+                        r.vs_openblas = bench::worse(bench::worse(check_scaled(gq, ob_dq, 2 * tol),
+                                                                  check_scaled(gk, ob_dk, 2 * tol)),
+                                                     check_scaled(gv, ob_dv, 2 * tol));
+                    return r;
+                };
 
                 auto fused_forward = [&] {
                     ops::attention_forward(ctx, desc, out, lse, q, k, v, nullptr, &params);
@@ -396,16 +565,17 @@ int main(int argc, char** argv) {
                     ops::attention_backward(ctx, desc, dq, dk, dv, ws, d_out, q, k, v, nullptr, out,
                                             lse, &params);
                 };
-                auto grads_error = [&](const std::vector<float>& gq, const std::vector<float>& gk,
-                                       const std::vector<float>& gv) {
-                    return std::max({max_abs_diff(gq, ref_dq), max_abs_diff(gk, ref_dk),
-                                     max_abs_diff(gv, ref_dv)});
-                };
+                // Verdicts [pass][impl]: pass 0 forward, 1 backward; impl 0 fused, 1 ours
+                // composed, 2 OpenBLAS composed.
+                Verdict verdict[2][3];
                 fused_forward();
-                const double fused_err = max_abs_diff(ctx.read<float>(out), ref_out);
+                const std::vector<float> fused_lse = ctx.read<float>(lse);
+                verdict[0][0] = forward_verdict(ctx.read<float>(out), &fused_lse, true);
                 fused_backward();
-                const double fused_berr =
-                    grads_error(ctx.read<float>(dq), ctx.read<float>(dk), ctx.read<float>(dv));
+                verdict[1][0] = backward_verdict(ctx.read<float>(dq), ctx.read<float>(dk),
+                                                 ctx.read<float>(dv), true);
+                verdict[0][2] = forward_verdict(ob_out, nullptr, false);
+                verdict[1][2] = backward_verdict(ob_dq, ob_dk, ob_dv, false);
 #if GCRAY_BENCH_OUR_COMPOSITION
                 const std::int64_t H64 = s.H, T64 = T, D64 = D;
                 DeviceComposition comp{s,
@@ -419,14 +589,23 @@ int main(int argc, char** argv) {
                 auto comp_read = [&](const Tensor& t) {
                     return tokens_from_heads(ctx.read<float>(t), s);
                 };
-                double comp_err = 0, comp_berr = 0;
                 if (peers) {
                     comp.forward(ctx, q, k, v);
-                    comp_err = max_abs_diff(comp_read(comp.out_hm), ref_out);
+                    verdict[0][1] = forward_verdict(comp_read(comp.out_hm), nullptr, true);
                     comp.backward(ctx, q, k, v, d_out);
-                    comp_berr = grads_error(comp_read(comp.dq_hm), comp_read(comp.dk_hm),
-                                            comp_read(comp.dv_hm));
+                    verdict[1][1] = backward_verdict(comp_read(comp.dq_hm), comp_read(comp.dk_hm),
+                                                     comp_read(comp.dv_hm), true);
                 }
+#endif
+                // A backward is timed only when its own forward passed too (it reuses what that
+                // forward saved).
+                bool run[2][3];
+                for (int i = 0; i < 3; ++i) {
+                    run[0][i] = verdict[0][i].ok() && (i == 0 || peers);
+                    run[1][i] = backward && run[0][i] && verdict[1][i].ok();
+                }
+#if !GCRAY_BENCH_OUR_COMPOSITION
+                run[0][1] = run[1][1] = false;
 #endif
 
                 // Rounds of all implementations back to back, keeping each one's best median:
@@ -440,64 +619,78 @@ int main(int argc, char** argv) {
                     if (t.median_ms < best.median_ms)
                         best = t;
                 };
+                const bench::CpuSnapshot before = bench::cpu_snapshot();
                 for (int round = 0; round < rounds; ++round) {
-                    keep_best(fwd[0], bench::time_device(ctx, fused_forward, o.warmup, o.reps));
-                    if (backward)
+                    if (run[0][0])
+                        keep_best(fwd[0], bench::time_device(ctx, fused_forward, o.warmup, o.reps));
+                    if (run[1][0])
                         keep_best(bwd[0],
                                   bench::time_device(ctx, fused_backward, o.warmup, o.reps));
-                    if (!peers)
-                        continue;
 #if GCRAY_BENCH_OUR_COMPOSITION
-                    keep_best(fwd[1],
-                              bench::time_device(
-                                  ctx, [&] { comp.forward(ctx, q, k, v); }, o.warmup, o.reps));
-                    if (backward)
+                    if (run[0][1])
+                        keep_best(fwd[1],
+                                  bench::time_device(
+                                      ctx, [&] { comp.forward(ctx, q, k, v); }, o.warmup, o.reps));
+                    if (run[1][1])
                         keep_best(bwd[1], bench::time_device(
                                               ctx, [&] { comp.backward(ctx, q, k, v, d_out); },
                                               o.warmup, o.reps));
 #endif
-                    keep_best(
-                        fwd[2],
-                        bench::time_host(
-                            [&] { host.forward(hq.data(), hk.data(), hv.data(), ref_out.data()); },
-                            o.warmup, o.reps));
-                    if (backward)
+                    if (run[0][2])
+                        keep_best(fwd[2], bench::time_host(
+                                              [&] {
+                                                  host.forward(hq.data(), hk.data(), hv.data(),
+                                                               ob_out.data());
+                                              },
+                                              o.warmup, o.reps));
+                    if (run[1][2])
                         keep_best(bwd[2], bench::time_host(
                                               [&] {
                                                   host.backward(hq.data(), hk.data(), hv.data(),
-                                                                hdo.data(), ref_dq.data(),
-                                                                ref_dk.data(), ref_dv.data());
+                                                                hdo.data(), ob_dq.data(),
+                                                                ob_dk.data(), ob_dv.data());
                                               },
                                               o.warmup, o.reps));
                 }
+                const double others = bench::others_percent(before, bench::cpu_snapshot());
 
-                const double bflops = 2.0 * s.fwd_flops();
-                report(csv, s,
-                       {"fwd", "fused", fwd[0], s.fwd_flops(), fwd[0].median_ms, fused_err});
-                if (peers) {
-#if GCRAY_BENCH_OUR_COMPOSITION
-                    report(csv, s,
-                           {"fwd", "ours_composed", fwd[1], s.fwd_flops(), fwd[0].median_ms,
-                            comp_err});
+                const char* names[3] = {"fused", "ours_composed", "openblas_composed"};
+                for (int pass = 0; pass < 2; ++pass) {
+                    if (pass == 1 && !backward)
+                        continue;
+                    const bench::Timing* t = pass == 0 ? fwd : bwd;
+                    const double flops = pass == 0 ? s.fwd_flops() : 2.0 * s.fwd_flops();
+                    for (int i = 0; i < 3; ++i) {
+                        if (i > 0 && !peers)
+                            continue;
+#if !GCRAY_BENCH_OUR_COMPOSITION
+                        if (i == 1)
+                            continue;
 #endif
-                    report(
-                        csv, s,
-                        {"fwd", "openblas_composed", fwd[2], s.fwd_flops(), fwd[0].median_ms, -1});
-                }
-                if (!backward)
-                    continue;
-                report(csv, s, {"bwd", "fused", bwd[0], bflops, bwd[0].median_ms, fused_berr});
-                if (peers) {
-#if GCRAY_BENCH_OUR_COMPOSITION
-                    report(csv, s,
-                           {"bwd", "ours_composed", bwd[1], bflops, bwd[0].median_ms, comp_berr});
-#endif
-                    report(csv, s,
-                           {"bwd", "openblas_composed", bwd[2], bflops, bwd[0].median_ms, -1});
+                        const Verdict& vd = verdict[pass][i];
+                        if (!vd.ok())
+                            ++mismatches;
+                        if (vd.ok() && !run[pass][i]) { // its forward failed
+                            std::printf("%-4s T=%-5d D=%-3d %-17s not timed: its forward failed "
+                                        "the check\n",
+                                        pass == 0 ? "fwd" : "bwd", T, D, names[i]);
+                            continue;
+                        }
+                        report(csv, s,
+                               {pass == 0 ? "fwd" : "bwd", names[i], t[i], flops,
+                                run[pass][0] ? t[0].median_ms : NAN, vd, others});
+                    }
                 }
             }
     } catch (const std::exception& e) {
         std::fprintf(stderr, "bench_attention: %s\n", e.what());
+        return 3;
+    }
+    if (mismatches > 0) {
+        std::fprintf(stderr,
+                     "bench_attention: %d result(s) failed the check before timing and were not "
+                     "timed\n",
+                     mismatches);
         return 2;
     }
     return 0;
