@@ -1,5 +1,7 @@
 // BVH ray casting of triangle meshes (kernels/render.cl render_mesh) against the double host
-// reference, against the analytic SDF sphere (across the two paths), and argument checks.
+// reference (square images, and odd sizes whose pixel counts are not multiples of the work-group
+// with sentinel guards after every output), against the analytic SDF sphere (across the two
+// paths), and argument checks.
 #include "model/geometry/mesh_primitives.hpp"
 #include "model/render/device_mesh.hpp"
 #include "model/render/reference.hpp"
@@ -14,6 +16,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
 
 namespace {
 
@@ -68,6 +74,107 @@ TEST(RenderMesh, MatchesHostReference) {
         EXPECT_LE(d.max_depth, 1e-3); // a wrongly ordered (not nearest) hit would exceed this
         EXPECT_LE(Diff::quantile(d.normal_errors_deg, 0.99), 0.01);
         EXPECT_LE(Diff::quantile(d.rgb_errors, 0.99), 1e-5);
+    }
+}
+
+// Cameras looking at the mesh from 2-3 units with a random roll, for W x H images (the
+// principal point at the centre, so even a 1 x 1 image sees the object).
+std::vector<gcray::geom::Camera> odd_cameras(int count, int width, int height, unsigned seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> radius(2.0, 3.0), fov_deg(30.0, 50.0);
+    std::vector<gcray::geom::Camera> cams;
+    for (int i = 0; i < count; ++i) {
+        const Eigen::Vector3d eye = gcray::geom::testing::random_unit(rng) * radius(rng);
+        Eigen::Vector3d up;
+        do {
+            up = gcray::geom::testing::random_unit(rng);
+        } while (std::abs(up.dot(eye.normalized())) > 0.95);
+        cams.push_back(gcray::geom::Camera::look_at(eye, Eigen::Vector3d::Zero(), up,
+                                                    fov_deg(rng) * gcray::geom::testing::kPi / 180,
+                                                    width, height));
+    }
+    return cams;
+}
+
+struct OddSize {
+    int width, height, views;
+};
+
+// Pixel counts that are not multiples of the 64-wide work-groups of render_mesh
+// (runtime/ops/render.cpp), so the last group has idle work-items: every output is followed by
+// sentinels those must not touch (at least 3 x 64 floats, a whole group of rgb / normal), and
+// starts as NaN so a pixel left unwritten fails the comparison.
+TEST(RenderMesh, OddImageSizesMatchHostReferenceWithinBounds) {
+    auto& ctx = gcray::test::context();
+    const TriangleMesh mesh = lumpy_mesh();
+    const Bvh bvh(mesh);
+    const DeviceMesh dev_mesh(ctx, mesh, bvh);
+    Renderer renderer(ctx);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (const OddSize sz : {OddSize{37, 23, 3}, OddSize{1, 1, 5}, OddSize{65, 1, 2},
+                             OddSize{1, 63, 1}, OddSize{37, 23, 1}}) {
+        SCOPED_TRACE(std::to_string(sz.width) + "x" + std::to_string(sz.height) + " x" +
+                     std::to_string(sz.views) + " views");
+        const std::size_t px = static_cast<std::size_t>(sz.width) * sz.height * sz.views;
+        ASSERT_NE(px % 64, 0u);
+        const auto cams = odd_cameras(sz.views, sz.width, sz.height,
+                                      static_cast<unsigned>(sz.width * 131 + sz.height));
+        const RenderSettings s;
+        const std::size_t guard = 3 * 64 + 5;
+        gcray::test::Guarded rgb = gcray::test::guarded(ctx, 3 * px, guard),
+                             mask = gcray::test::guarded(ctx, px, guard),
+                             depth = gcray::test::guarded(ctx, px, guard),
+                             normal = gcray::test::guarded(ctx, 3 * px, guard);
+        for (const gcray::test::Guarded* g : {&rgb, &mask, &depth, &normal})
+            gcray::test::upload_guarded(ctx, *g, std::vector<float>(g->n, nan));
+        const gcray::Tensor cam_tensor =
+            gcray::test::upload(ctx, gcray::render::pack_cameras(cams));
+        const float albedo[3] = {static_cast<float>(s.mesh_albedo[0]),
+                                 static_cast<float>(s.mesh_albedo[1]),
+                                 static_cast<float>(s.mesh_albedo[2])};
+        gcray::ops::render_mesh(ctx, {rgb.view, mask.view, depth.view, normal.view}, cam_tensor,
+                                dev_mesh.buffers(), {sz.width, sz.height, sz.views},
+                                s.smooth_normals, albedo,
+                                gcray::render::device_shading(s.lighting));
+        Views dev;
+        dev.count = sz.views;
+        dev.width = sz.width;
+        dev.height = sz.height;
+        dev.rgb = gcray::test::download_guarded(ctx, rgb); // fails the test on a touched guard
+        dev.mask = gcray::test::download_guarded(ctx, mask);
+        dev.depth = gcray::test::download_guarded(ctx, depth);
+        dev.normal = gcray::test::download_guarded(ctx, normal);
+        for (const std::vector<float>* v : {&dev.rgb, &dev.mask, &dev.depth, &dev.normal})
+            ASSERT_TRUE(std::all_of(v->begin(), v->end(), [](float x) { return std::isfinite(x); }))
+                << "a pixel was left unwritten (NaN) or is not finite";
+
+        const Views ref = gcray::render::render_reference(mesh, bvh, cams, s);
+        const Diff d = compare(dev, ref);
+        std::printf("%dx%d x%d: hits %d, mask mismatches %d, depth max %.2e, normal max %.4f deg, "
+                    "rgb max %.2e\n",
+                    sz.width, sz.height, sz.views, d.both_hit, d.mask_mismatches, d.max_depth,
+                    d.max_normal_deg, d.max_rgb);
+        // The centre pixel of every view looks at the mesh's centre: at least those hit.
+        EXPECT_GE(d.both_hit, sz.views);
+        EXPECT_LE(d.mask_mismatches, 1 + d.both_hit / 200);
+        EXPECT_LE(Diff::quantile(d.depth_errors, 0.99), 1e-5);
+        EXPECT_LE(d.max_depth, 1e-3);
+        EXPECT_LE(Diff::quantile(d.normal_errors_deg, 0.99), 0.01);
+        EXPECT_LE(Diff::quantile(d.rgb_errors, 0.99), 1e-5);
+        // Background pixels get exactly the background and zero depth / normal.
+        for (std::size_t g = 0; g < px; ++g)
+            if (dev.mask[g] == 0.f && ref.mask[g] == 0.f) {
+                ASSERT_EQ(dev.depth[g], 0.f) << "pixel " << g;
+                ASSERT_EQ(dev.normal[3 * g], 0.f) << "pixel " << g;
+                ASSERT_EQ(dev.rgb[3 * g], static_cast<float>(s.lighting.background[0]));
+            }
+
+        // The Renderer (its own, larger-than-needed targets) gives the same images bit for bit.
+        const Views via_renderer = renderer.render(dev_mesh, cams, s);
+        EXPECT_TRUE(gcray::test::bit_identical(via_renderer.rgb, dev.rgb));
+        EXPECT_TRUE(gcray::test::bit_identical(via_renderer.depth, dev.depth));
+        EXPECT_TRUE(gcray::test::bit_identical(via_renderer.normal, dev.normal));
+        EXPECT_TRUE(gcray::test::bit_identical(via_renderer.mask, dev.mask));
     }
 }
 

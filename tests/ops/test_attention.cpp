@@ -1,8 +1,8 @@
 // Fused attention against double-precision host references: the forward (out and lse) over odd
-// shapes, cross attention, key masks (random, and a batch item with every key masked), padded
-// and fused-QKV layouts, with guarded outputs and bit-identical repeats; the backward against an
-// analytic double backward and against central finite differences of L = sum(out * W) taken on
-// the double host forward; and the error paths.
+// shapes and every supported head dim (16, 32, 64, 128), cross attention, key masks (random, and a
+// batch item with every key masked), padded and fused-QKV layouts, with guarded outputs and
+// bit-identical repeats; the backward against an analytic double backward and against central
+// finite differences of L = sum(out * W) taken on the double host forward; and the error paths.
 #include "runtime/ops/attention.hpp"
 #include "tests/support/test_context.hpp"
 
@@ -372,6 +372,11 @@ const Case kCases[] = {
     {"B2H4_T65_D32_fused", 2, 4, 65, 65, 32, Layout::fused, Mask::none, 0},
     {"B2H2_T130_D64_fused_emptyitem", 2, 2, 130, 130, 64, Layout::fused, Mask::empty_item, 0},
     {"B1H3_Tq1_Tk63_D16_mask", 1, 3, 1, 63, 16, Layout::tight, Mask::random, 0},
+    // Head dim 128, the widest supported: per-row accumulators and tiles twice those of D64.
+    {"B1H1_T1_D128", 1, 1, 1, 1, 128, Layout::tight, Mask::none, 0},
+    {"B2H2_Tq37_Tk70_D128_mask", 2, 2, 37, 70, 128, Layout::tight, Mask::random, 0},
+    {"B1H2_Tq65_Tk33_D128_padded", 1, 2, 65, 33, 128, Layout::padded, Mask::none, 0.2f},
+    {"B2H1_T33_D128_fused_emptyitem", 2, 1, 33, 33, 128, Layout::fused, Mask::empty_item, 0},
 };
 
 class AttentionCase : public ::testing::TestWithParam<Case> {};
@@ -495,6 +500,7 @@ ops::AttentionParams gpu_params() {
 const Case kGpuCases[] = {
     {"B3H2_Tq7_Tk130_D32_padded_mask", 3, 2, 7, 130, 32, Layout::padded, Mask::random, 0},
     {"B2H2_T130_D64_fused_emptyitem", 2, 2, 130, 130, 64, Layout::fused, Mask::empty_item, 0},
+    {"B2H2_Tq37_Tk70_D128_mask", 2, 2, 37, 70, 128, Layout::tight, Mask::random, 0},
 };
 
 class AttentionGpuParams : public ::testing::TestWithParam<Case> {};
@@ -555,6 +561,9 @@ TEST(AttentionFiniteDifferences, SelfAttentionMaskedEmptyItem) {
 }
 TEST(AttentionFiniteDifferences, CrossAttentionPaddedMasked) {
     check_finite_differences({"fd_cross", 1, 2, 19, 37, 32, Layout::padded, Mask::random, 0});
+}
+TEST(AttentionFiniteDifferences, HeadDim128CrossMasked) {
+    check_finite_differences({"fd_d128", 1, 1, 5, 9, 128, Layout::padded, Mask::random, 0});
 }
 
 // Error paths: every bad argument is rejected before anything reaches the driver.
