@@ -406,16 +406,20 @@ void report(bench::Csv& csv, const BenchShape& s, const Row& r) {
     }
     const double gflops = r.flops / (r.t.median_ms * 1e6);
     const double ratio = r.t.median_ms / r.fused_ms; // > 1: the fused kernel is faster
-    std::printf("%-4s T=%-5d D=%-3d %-17s %9.3f ms %8.2f GFLOP/s  fused speedup %6.2fx  "
+    char speedup[32] = "     -";                     // the fused kernel failed its check: no ratio
+    if (std::isfinite(ratio))
+        std::snprintf(speedup, sizeof(speedup), "%6.2fx", ratio);
+    std::printf("%-4s T=%-5d D=%-3d %-17s %9.3f ms %8.2f GFLOP/s  fused speedup %s  "
                 "check f64 %.2f",
-                r.pass, s.T, s.D, r.impl, r.t.median_ms, gflops, ratio, v.vs_f64.worst);
+                r.pass, s.T, s.D, r.impl, r.t.median_ms, gflops, speedup, v.vs_f64.worst);
     if (v.against_openblas)
         std::printf(" oblas %.2f", v.vs_openblas.worst);
     std::printf("  others %3.0f%%\n", r.others);
     std::fflush(stdout);
     csv.row({r.pass, std::to_string(s.B), std::to_string(s.H), std::to_string(s.T),
              std::to_string(s.D), r.impl, bench::fmt(r.t.median_ms, 4), bench::fmt(gflops, 2),
-             bench::fmt(ratio, 3), bench::fmt(v.vs_f64.max_abs, 8), bench::fmt(v.vs_f64.worst, 3),
+             std::isfinite(ratio) ? bench::fmt(ratio, 3) : "", bench::fmt(v.vs_f64.max_abs, 8),
+             bench::fmt(v.vs_f64.worst, 3),
              v.against_openblas ? bench::fmt(v.vs_openblas.worst, 3) : "", "1",
              bench::fmt(r.others, 0)});
 }
