@@ -37,7 +37,8 @@ const char* const kUsage =
     "  --no-host     skip the host peer\n"
     "  Columns: set = the op's working set and the cache level it fits (of the caches the\n"
     "  device's threads reach); chk = worst error vs the f64 reference as a fraction of the\n"
-    "  tolerance (pass <= 1); others = CPU share other processes used while the row was timed.\n";
+    "  tolerance (pass <= 1); others = CPU share other processes used while the row was timed\n"
+    "  ('-' for rows timed in under 0.25 s, too short for /proc/stat's 10 ms ticks).\n";
 
 using Vec = std::vector<double>;
 
@@ -149,7 +150,10 @@ struct Runner {
             else
                 ++mismatches;
         }
-        const double others = others_percent(before, cpu_snapshot());
+        const CpuSnapshot after = cpu_snapshot();
+        // /proc/stat counts in 10 ms ticks: over a window this short the share is noise.
+        const bool others_known = after.wall_s - before.wall_s >= 0.25;
+        const double others = others_known ? others_percent(before, after) : -1;
         const double gbps = op.bytes / (dev.median_ms * 1e-3) * 1e-9;
         std::printf("%-14s %-14s %8.3f ms (min %7.3f) %6.2f GB/s %-13s chk %4.2f", op.name.c_str(),
                     op.shape.c_str(), dev.median_ms, dev.min_ms, gbps, set_text.c_str(),
@@ -163,7 +167,10 @@ struct Runner {
                         host.median_ms / dev.median_ms);
         else if (has_host)
             std::printf(" | host MISMATCH, not timed: %s", host_check.describe().c_str());
-        std::printf(" | others %3.0f%%\n", others);
+        if (others_known)
+            std::printf(" | others %3.0f%%\n", others);
+        else
+            std::printf(" | others    -\n");
         std::fflush(stdout);
         const bool host_timed = has_host && host_check.ok();
         csv.row({op.name, op.shape, fmt(dev.median_ms, 4), fmt(dev.min_ms, 4), fmt(gbps, 3),
@@ -171,8 +178,25 @@ struct Runner {
                  host_timed ? fmt(host.median_ms, 4) : "",
                  host_timed ? fmt(host.median_ms / dev.median_ms, 3) : "", fmt(set, 0),
                  fits_in(static_cast<std::size_t>(set)), fmt(dev_check.worst, 3), "1",
-                 has_host ? (host_check.ok() ? "1" : "0") : "", fmt(others, 0)});
+                 has_host ? (host_check.ok() ? "1" : "0") : "",
+                 others_known ? fmt(others, 0) : ""});
     }
+};
+
+// The share of the machine other processes used while one shape's rows ran (printed when the
+// shape is done, by the destructor, so every way out of the loop body reports it): single rows
+// are often too short to measure it.
+struct ShapeWindow {
+    explicit ShapeWindow(std::string s) : shape(std::move(s)), start(cpu_snapshot()) {}
+    ~ShapeWindow() {
+        const CpuSnapshot end = cpu_snapshot();
+        std::printf("# %s: others %.0f%% over the %.2f s of this shape's checks and rows\n",
+                    shape.c_str(), others_percent(start, end), end.wall_s - start.wall_s);
+    }
+    ShapeWindow(const ShapeWindow&) = delete;
+    ShapeWindow& operator=(const ShapeWindow&) = delete;
+    std::string shape;
+    CpuSnapshot start;
 };
 
 void print_copy(const std::string& shape, const CopyPeer& c) {
@@ -237,6 +261,7 @@ int main(int argc, char** argv) {
             const auto n = static_cast<std::size_t>(R) * static_cast<std::size_t>(C);
             const auto nd = static_cast<double>(n);
             const std::string shape = std::to_string(R) + "x" + std::to_string(C);
+            const ShapeWindow window(shape);
             const CopyPeer copy = copy_peer(ctx, n, o);
             run.mismatches += copy.ok ? 0 : 1;
             print_copy(shape, copy);
@@ -433,6 +458,7 @@ int main(int argc, char** argv) {
             const auto n = static_cast<std::size_t>(B) * T * C;
             const std::string shape =
                 std::to_string(B) + "x" + std::to_string(T) + "x" + std::to_string(C);
+            const ShapeWindow window(shape);
             const CopyPeer copy = copy_peer(ctx, n, o);
             run.mismatches += copy.ok ? 0 : 1;
             print_copy(shape, copy);
@@ -562,6 +588,7 @@ int main(int argc, char** argv) {
             flat_sizes = {1u << 18};
         for (const std::size_t n : flat_sizes) {
             const std::string shape = std::to_string(n);
+            const ShapeWindow window(shape);
             const CopyPeer copy = copy_peer(ctx, n, o);
             run.mismatches += copy.ok ? 0 : 1;
             print_copy(shape, copy);
