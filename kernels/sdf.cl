@@ -11,6 +11,9 @@
 // xy, 1 = xz, 2 = yz; texel [row = b][col = a]; u = (a / B + 1) / 2 * (R - 1) clamped to [0, R - 1]
 // (zero gradient along a clamped axis); bilinear weights; planes summed (Cf = C) or concatenated
 // in plane order (Cf = 3C).
+// Batch: B scenes share the parameters; scene b has its own planes (planes [B, 3, R, R, C]) and
+// points [B, P, 3], tight, so global point i reads the planes at (i / P) * 3 R^2 C. The point
+// kernels walk the N = B P points of the whole batch; the grid kernel serves one scene per launch.
 
 #ifndef SDF_C
 #define SDF_C 16 // channels per plane
@@ -345,13 +348,16 @@ SDF_DENSE_BACK(dense_back_features, SDF_KPAD)
 SDF_DENSE_BACK(dense_back_hidden, SDF_H)
 
 // s[p] for the PB points pts[p][0:3]; feat receives their features [PB, KPAD].
+// scene[p] is the scene of point p (its planes start scene[p] 3 R^2 C floats into `planes`).
 SDF_INLINE void eval_points(__global const float* planes, PARAM_AS const float* prm, int R,
-                            float scale, float offset, float beta, const float* pts, float* feat,
-                            float* s) {
+                            float scale, float offset, float beta, const float* pts,
+                            const int* scene, float* feat, float* s) {
     float act[2][SDF_PB * SDF_H];
+    const size_t plane_n = (size_t)(3 * R * R * SDF_C);
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p)
-        lookup(planes, R, scale, offset, pts + 3 * p, feat + p * SDF_KPAD);
+        lookup(planes + (size_t)scene[p] * plane_n, R, scale, offset, pts + 3 * p,
+               feat + p * SDF_KPAD);
     dense_softplus(prm, SDF_CF, feat, SDF_KPAD, act[0], 0, beta);
 #pragma unroll
     for (int l = 1; l < SDF_L; ++l)
@@ -370,16 +376,17 @@ SDF_INLINE void eval_points(__global const float* planes, PARAM_AS const float* 
 #define SDF_STAGE_PARAMS(params) __global const float* prm = params
 #endif
 
-// sdf[i] = F(points[i]); features[i] = lookup(points[i]) when write_features.
-__kernel void sdf_forward(__global const float* restrict planes,
-                          const uint planes_off, // [3, R, R, C]
-                          __global const float* restrict params, const uint params_off, // [NPARAMS]
-                          __global const float* restrict points, const uint points_off, // [P, 3]
-                          __global float* restrict sdf, const uint sdf_off,             // [P]
+// sdf[i] = F(points[i]); features[i] = lookup(points[i]) when write_features. i < P counts the
+// points of the whole batch; scene_points is P per scene.
+__kernel void sdf_forward(__global float* restrict sdf, const uint sdf_off, // [N]
                           __global float* restrict features,
-                          const uint features_off, // [P, Cf] (unused unless asked)
-                          const int P, const int R, const float scale, const float offset,
-                          const float beta, const int write_features) {
+                          const uint features_off, // [N, Cf] (unused unless asked)
+                          __global const float* restrict points, const uint points_off, // [N, 3]
+                          __global const float* restrict planes,
+                          const uint planes_off, // [B, 3, R, R, C]
+                          __global const float* restrict params, const uint params_off, // [NPARAMS]
+                          const int P, const int scene_points, const int R, const float scale,
+                          const float offset, const float beta, const int write_features) {
     planes += planes_off;
     params += params_off;
     points += points_off;
@@ -390,14 +397,16 @@ __kernel void sdf_forward(__global const float* restrict planes,
     if (base >= P)
         return;
     float pts[SDF_PB * 3], feat[SDF_PB * SDF_KPAD], s[SDF_PB];
+    int scene[SDF_PB];
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p) {
         // Trailing lanes evaluate the last point again and write nothing.
         const int i = min(base + p, P - 1);
+        scene[p] = i / scene_points;
         for (int a = 0; a < 3; ++a)
             pts[3 * p + a] = points[3 * i + a];
     }
-    eval_points(planes, prm, R, scale, offset, beta, pts, feat, s);
+    eval_points(planes, prm, R, scale, offset, beta, pts, scene, feat, s);
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p) {
         const int i = base + p;
@@ -412,9 +421,9 @@ __kernel void sdf_forward(__global const float* restrict planes,
 
 // grid[i] = F(lattice point i) for i in [first, first + count): lattice G^3 over [-B, B]^3, x
 // fastest, then y, then z; coordinate -B + i * step with step = 2B / (G - 1), rounded once (fma).
-__kernel void sdf_grid(__global const float* restrict planes, const uint planes_off, // [3, R, R, C]
+__kernel void sdf_grid(__global float* restrict grid, const uint grid_off,           // [G, G, G]
+                       __global const float* restrict planes, const uint planes_off, // [3, R, R, C]
                        __global const float* restrict params, const uint params_off, // [NPARAMS]
-                       __global float* restrict grid, const uint grid_off,           // [G, G, G]
                        const int G, const int first, const int count, const int R,
                        const float scale, const float offset, const float bound, const float step,
                        const float beta) {
@@ -426,14 +435,16 @@ __kernel void sdf_grid(__global const float* restrict planes, const uint planes_
     if (base >= count)
         return;
     float pts[SDF_PB * 3], feat[SDF_PB * SDF_KPAD], s[SDF_PB];
+    int scene[SDF_PB];
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p) {
+        scene[p] = 0; // one scene per launch
         const int i = first + min(base + p, count - 1);
         pts[3 * p + 0] = fma((float)(i % G), step, -bound);
         pts[3 * p + 1] = fma((float)((i / G) % G), step, -bound);
         pts[3 * p + 2] = fma((float)(i / (G * G)), step, -bound);
     }
-    eval_points(planes, prm, R, scale, offset, beta, pts, feat, s);
+    eval_points(planes, prm, R, scale, offset, beta, pts, scene, feat, s);
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p)
         if (base + p < count)
@@ -442,9 +453,9 @@ __kernel void sdf_grid(__global const float* restrict planes, const uint planes_
 
 // The backward pass's copy of the hidden weights, transposed so that back-propagation through a
 // layer reads contiguous vectors: WT0 [H, KPAD] (zero columns past Cf), WTl [H, H] for l >= 1.
-__kernel void sdf_transpose_weights(__global const float* restrict params,
-                                    const uint params_off,                            // [NPARAMS]
-                                    __global float* restrict wt, const uint wt_off) { // [WT_OFF(L)]
+__kernel void sdf_transpose_weights(__global float* restrict wt, const uint wt_off, // [WT_OFF(L)]
+                                    __global const float* restrict params,
+                                    const uint params_off) { // [NPARAMS]
     params += params_off;
     wt += wt_off;
     const int i = get_global_id(0);
@@ -461,23 +472,23 @@ __kernel void sdf_transpose_weights(__global const float* restrict params,
     }
 }
 
-// Per point of one chunk [p0, p0 + n): recomputes the forward pass, then back-propagates d_sdf.
-// Writes to `saved` (chunk capacity np rows per block) the inputs of every layer, A0 [np, Cf] and
-// Al [np, H] (l = 1..L), and the pre-activation gradients DZl [np, H] (l = 0..L-1); writes the
-// feature gradient (plus the upstream d_features_in when has_dfeat_in) and, when want_dpoints,
-// the point gradient.
+// Per point of one chunk [p0, p0 + n) of the batch's points (scene_points per scene): recomputes
+// the forward pass, then back-propagates d_sdf. Writes to `saved` (chunk capacity np rows per
+// block) the inputs of every layer, A0 [np, Cf] and Al [np, H] (l = 1..L), and the pre-activation
+// gradients DZl [np, H] (l = 0..L-1); writes the feature gradient (plus the upstream d_features_in
+// when has_dfeat_in) and, when want_dpoints, the point gradient.
 __kernel void sdf_backward_points(
-    __global const float* restrict planes, const uint planes_off,     // [3, R, R, C]
+    __global float* restrict d_points, const uint d_points_off,       // [N, 3] or unused
+    __global float* restrict dfeat_out, const uint dfeat_out_off,     // [N, Cf]
+    __global float* restrict saved, const uint saved_off,             // [np, Cf + 2 L H]
+    __global const float* restrict d_sdf, const uint d_sdf_off,       // [N]
+    __global const float* restrict dfeat_in, const uint dfeat_in_off, // [N, Cf] or unused
+    __global const float* restrict points, const uint points_off,     // [N, 3]
+    __global const float* restrict planes, const uint planes_off,     // [B, 3, R, R, C]
     __global const float* restrict params, const uint params_off,     // [NPARAMS]
     __global const float* restrict wt, const uint wt_off,             // [WT_OFF(L)]
-    __global const float* restrict points, const uint points_off,     // [P, 3]
-    __global const float* restrict d_sdf, const uint d_sdf_off,       // [P]
-    __global const float* restrict dfeat_in, const uint dfeat_in_off, // [P, Cf] or unused
-    __global float* restrict saved, const uint saved_off,             // [np, Cf + 2 L H]
-    __global float* restrict dfeat_out, const uint dfeat_out_off,     // [P, Cf]
-    __global float* restrict d_points, const uint d_points_off,       // [P, 3] or unused
-    const int p0, const int n, const int np, const int R, const float scale, const float offset,
-    const float beta, const int has_dfeat_in, const int want_dpoints) {
+    const int p0, const int n, const int np, const int scene_points, const int R, const float scale,
+    const float offset, const float beta, const int has_dfeat_in, const int want_dpoints) {
     planes += planes_off;
     params += params_off;
     wt += wt_off;
@@ -493,12 +504,14 @@ __kernel void sdf_backward_points(
         return;
     float pts[SDF_PB * 3], feat[SDF_PB * SDF_KPAD];
     float act[2][SDF_PB * SDF_H], sig[SDF_L][SDF_PB * SDF_H], dz[2][SDF_PB * SDF_H];
+    __global const float* pl[SDF_PB]; // each point's scene's planes
 #pragma unroll
     for (int p = 0; p < SDF_PB; ++p) {
         const int i = p0 + min(base + p, n - 1);
+        pl[p] = planes + (size_t)(i / scene_points) * (size_t)(3 * R * R * SDF_C);
         for (int a = 0; a < 3; ++a)
             pts[3 * p + a] = points[3 * i + a];
-        lookup(planes, R, scale, offset, pts + 3 * p, feat + p * SDF_KPAD);
+        lookup(pl[p], R, scale, offset, pts + 3 * p, feat + p * SDF_KPAD);
     }
     __global float* A0 = saved;
     for (int p = 0; p < SDF_PB && base + p < n; ++p)
@@ -555,7 +568,7 @@ __kernel void sdf_backward_points(
             dfeat_out[i * SDF_CF + c] = g[c];
         if (want_dpoints) {
             float dp[3];
-            lookup_backward_point(planes, R, scale, offset, pts + 3 * p, g, dp);
+            lookup_backward_point(pl[p], R, scale, offset, pts + 3 * p, g, dp);
             for (int a = 0; a < 3; ++a)
                 d_points[3 * i + a] = dp[a];
         }
@@ -616,11 +629,11 @@ SDF_INLINE void grad_block(__global const float* A, __global const float* DZ, in
             }
 }
 
-__kernel void sdf_weight_grad(__global const float* restrict saved,
-                              const uint saved_off, // A0 [np, Cf], Al, DZl
-                              __global const float* restrict d_sdf, const uint d_sdf_off, // [P]
-                              __global float* restrict out,
+__kernel void sdf_weight_grad(__global float* restrict out,
                               const uint out_off, // d_params [NPARAMS] or [S, NPARAMS]
+                              __global const float* restrict saved,
+                              const uint saved_off, // A0 [np, Cf], Al, DZl
+                              __global const float* restrict d_sdf, const uint d_sdf_off, // [N]
                               const int p0, const int n, const int np, const int seg_len,
                               const int accumulate) {
     saved += saved_off;

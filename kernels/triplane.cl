@@ -1,8 +1,10 @@
 // Triplane bilinear lookup (runtime/ops/triplane.hpp): forward gather, and a backward whose
 // plane gradients are accumulated without float atomics, in an order fixed by the inputs alone.
 //
-// Layout: planes [3, R, R, C] channel-last; plane 0 = xy, 1 = xz, 2 = yz; for plane (a, b) the
-// texel is [row = b][col = a]. Coordinates map to u = a * scale + offset (scale = (R-1)/(2B),
+// Layout: a batch of B scenes, planes [B, 3, R, R, C] channel-last, points [B, P, 3], features
+// and d_features [B, P, W], all tight: global point q = b P + p belongs to scene b = q / P and
+// reads planes + b * 3 R^2 C. Plane 0 = xy, 1 = xz, 2 = yz; for plane (a, b) the texel is
+// [row = b][col = a]. Coordinates map to u = a * scale + offset (scale = (R-1)/(2B),
 // offset = (R-1)/2), clamped to [0, R-1]; the lower corner is min(floor(u), R-2).
 // Work-items that fall past the end of the problem (global sizes are rounded up) return early.
 
@@ -80,19 +82,20 @@ inline void tri_point(__global const float* restrict points, const int p, const 
 // it, g = gid % groups: groups = 1 on CPUs (one item walks a whole texel row), more on GPUs so
 // neighbouring items read neighbouring channels.
 __kernel void
-triplane_forward(__global const float* restrict planes, const uint planes_off, // [3, R, R, C]
-                 __global const float* restrict points, const uint points_off, // [P, 3]
-                 __global float* restrict features, const uint features_off,   // [P, C] or [P, 3C]
-                 const int P, const int R, const int C, const float scale, const float offset,
-                 const int concat, const int vpi, const int groups) {
+triplane_forward(__global float* restrict features, const uint features_off,   // [N, C|3C]
+                 __global const float* restrict points, const uint points_off, // [N, 3]
+                 __global const float* restrict planes, const uint planes_off, // [B, 3, R, R, C]
+                 const int N, const int P, const int R, const int C, const float scale,
+                 const float offset, const int concat, const int vpi, const int groups) {
     planes += planes_off;
     points += points_off;
     features += features_off;
     const int gid = get_global_id(0);
-    const int p = gid / groups;
-    if (p >= P)
+    const int p = gid / groups; // global point index, N = B P
+    if (p >= N)
         return;
     const int g = gid - p * groups;
+    planes += (size_t)(p / P) * (size_t)(3 * R * R * C);
     int o[3];
     float w[12];
     tri_point(points, p, R, C, scale, offset, o, w);
@@ -123,19 +126,20 @@ triplane_forward(__global const float* restrict planes, const uint planes_off, /
 // For plane (a, b): d value / d fa = (1-fb)(t01 - t00) + fb (t11 - t10),
 //                   d value / d fb = (1-fa)(t10 - t00) + fa (t11 - t01).
 __kernel void triplane_backward_points(
-    __global const float* restrict planes, const uint planes_off,         // [3, R, R, C]
-    __global const float* restrict points, const uint points_off,         // [P, 3]
-    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
-    __global float* restrict d_points, const uint d_points_off,           // [P, 3]
-    const int P, const int R, const int C, const float scale, const float offset,
+    __global float* restrict d_points, const uint d_points_off,           // [N, 3]
+    __global const float* restrict d_features, const uint d_features_off, // [N, C|3C]
+    __global const float* restrict points, const uint points_off,         // [N, 3]
+    __global const float* restrict planes, const uint planes_off,         // [B, 3, R, R, C]
+    const int N, const int P, const int R, const int C, const float scale, const float offset,
     const int concat) {
     planes += planes_off;
     points += points_off;
     d_features += d_features_off;
     d_points += d_points_off;
-    const int p = get_global_id(0);
-    if (p >= P)
+    const int p = get_global_id(0); // global point index, N = B P
+    if (p >= N)
         return;
+    planes += (size_t)(p / P) * (size_t)(3 * R * R * C);
     int ia[3], ib[3];
     float fa[3], fb[3], dx, dy, dz;
     int ix, iy, iz;
@@ -169,21 +173,22 @@ __kernel void triplane_backward_points(
 }
 
 // ---- Backward into the planes, scheme "stream" (CPUs) ----
-// Work-item gid = b * groups + g streams the points of block b in ascending order and adds their
-// contributions to channel vectors [g * vpi, g * vpi + vpi) of its own target: d_planes for block
-// 0, partial copy b - 1 otherwise. Every target element has exactly one writer, which visits its
-// points in a fixed order, so the sums are bit-identical run to run. With with_points (only when
-// groups == 1, so the item sees every channel) it also assigns d_points of its points, reusing
-// the weights and d_features it has loaded anyway.
+// Work-item gid = (s * blocks + b) * groups + g streams the points of block b of scene s in
+// ascending order and adds their contributions to channel vectors [g * vpi, g * vpi + vpi) of its
+// own target: scene s of d_planes for block 0, partial copy s * (blocks - 1) + b - 1 otherwise.
+// Every target element has exactly one writer, which visits its points in a fixed order, so the
+// sums are bit-identical run to run. With with_points (only when groups == 1, so the item sees
+// every channel) it also assigns d_points of its points, reusing the weights and d_features it has
+// loaded anyway.
 __kernel void triplane_backward_stream(
-    __global const float* restrict planes, const uint planes_off,         // [3, R, R, C]
-    __global const float* restrict points, const uint points_off,         // [P, 3]
-    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
-    __global float* d_planes, const uint d_planes_off,                    // [3, R, R, C]
-    __global float* partial, const uint partial_off,            // [blocks - 1, 3, R, R, C]
-    __global float* restrict d_points, const uint d_points_off, // [P, 3] or unused
-    const int P, const int R, const int C, const float scale, const float offset, const int concat,
-    const int vpi, const int groups, const int points_per_block, const int blocks,
+    __global float* restrict d_points, const uint d_points_off, // [N, 3] or unused
+    __global float* d_planes, const uint d_planes_off,          // [B, 3, R, R, C]
+    __global float* partial, const uint partial_off,            // [B, blocks - 1, 3, R, R, C]
+    __global const float* restrict d_features, const uint d_features_off, // [N, C|3C]
+    __global const float* restrict points, const uint points_off,         // [N, 3]
+    __global const float* restrict planes, const uint planes_off,         // [B, 3, R, R, C]
+    const int B, const int P, const int R, const int C, const float scale, const float offset,
+    const int concat, const int vpi, const int groups, const int points_per_block, const int blocks,
     const int with_points) {
     planes += planes_off;
     points += points_off;
@@ -192,17 +197,21 @@ __kernel void triplane_backward_stream(
     partial += partial_off;
     d_points += d_points_off;
     const int gid = get_global_id(0);
-    const int b = gid / groups;
-    if (b >= blocks)
+    const int sb = gid / groups; // s * blocks + b
+    if (sb >= B * blocks)
         return;
-    const int g = gid - b * groups;
+    const int g = gid - sb * groups;
+    const int s = sb / blocks, b = sb - s * blocks;
+    const size_t n = (size_t)(3 * R * R * C);
+    planes += (size_t)s * n;
     __global float* target =
-        b == 0 ? d_planes : partial + (size_t)(b - 1) * (size_t)(3 * R * R * C);
+        b == 0 ? d_planes + (size_t)s * n
+               : partial + ((size_t)s * (size_t)(blocks - 1) + (size_t)(b - 1)) * n;
     const int RC = R * C;
     const int W = concat ? 3 * C : C;
     const int v_begin = g * vpi, v_end = min(C / TRI_VEC, (g + 1) * vpi);
-    const int p_end = min(P, (b + 1) * points_per_block);
-    for (int p = b * points_per_block; p < p_end; ++p) {
+    const int p_end = s * P + min(P, (b + 1) * points_per_block);
+    for (int p = s * P + b * points_per_block; p < p_end; ++p) {
         int ix, iy, iz;
         float fx, fy, fz, dx, dy, dz;
         tri_axis(points[3 * p + 0], scale, offset, R, &ix, &fx, &dx);
@@ -242,39 +251,42 @@ __kernel void triplane_backward_stream(
     }
 }
 
-// d_planes[i] += partial[0][i] + partial[1][i] + ... in copy order (n = 3 R R C).
+// d_planes[s][i] += partial[s][0][i] + partial[s][1][i] + ... in copy order (n = 3 R R C).
 __kernel void triplane_reduce_partials(__global float* restrict d_planes,
-                                       const uint d_planes_off, // [n]
+                                       const uint d_planes_off, // [B, n]
                                        __global const float* restrict partial,
-                                       const uint partial_off, // [copies, n]
-                                       const int n, const int copies) {
+                                       const uint partial_off, // [B, copies, n]
+                                       const int B, const int n, const int copies) {
     d_planes += d_planes_off;
     partial += partial_off;
-    const int i = get_global_id(0);
-    if (i >= n)
+    const int j = get_global_id(0);
+    if (j >= B * n)
         return;
+    const int scene = j / n, i = j - scene * n;
+    __global const float* src = partial + (size_t)scene * (size_t)copies * (size_t)n + (size_t)i;
     float s = 0.f;
     for (int b = 0; b < copies; ++b)
-        s += partial[(size_t)b * (size_t)n + (size_t)i];
-    d_planes[i] += s;
+        s += src[(size_t)b * (size_t)n];
+    d_planes[j] += s;
 }
 
 // ---- Backward into the planes, scheme "sort" (GPUs) ----
-// Each (point p, plane k) falls in one bilinear cell, keyed by its corner-00 texel
-// key = (k * R + ib) * R + ia (ia, ib <= R - 2) among K = 3 R R keys. A stable counting sort
+// Each (global point p of scene s = p / P, plane k) falls in one bilinear cell, keyed by its
+// corner-00 texel key = ((s * 3 + k) * R + ib) * R + ia (ia, ib <= R - 2) among K = 3 B R R keys
+// (a texel's index in d_planes [B, 3, R, R] is its key's form). A stable counting sort
 // lists, per cell, the points in ascending order; a texel then gathers from its (up to) four
 // cells in fixed order. Integer counts are exact in any order; only the float sums need the
 // fixed order, and they get it from the sort.
 
-// The cell key of plane k of point p.
-inline int tri_cell(__global const float* restrict points, const int p, const int k, const int R,
-                    const float scale, const float offset) {
+// The cell key of plane k of global point p (P points per scene).
+inline int tri_cell(__global const float* restrict points, const int p, const int k, const int P,
+                    const int R, const float scale, const float offset) {
     const int a_axis = k == 2 ? 1 : 0, b_axis = k == 0 ? 1 : 2;
     int ia, ib;
     float f, du;
     tri_axis(points[3 * p + a_axis], scale, offset, R, &ia, &f, &du);
     tri_axis(points[3 * p + b_axis], scale, offset, R, &ib, &f, &du);
-    return (k * R + ib) * R + ia;
+    return ((p / P * 3 + k) * R + ib) * R + ia;
 }
 
 __kernel void triplane_zero_i32(__global int* restrict out, const uint out_off, // [n]
@@ -286,22 +298,24 @@ __kernel void triplane_zero_i32(__global int* restrict out, const uint out_off, 
 }
 
 // counts[b, key] = number of (p, k) of block b in cell key. One work-item per block.
-__kernel void triplane_sort_count(__global const float* restrict points,
-                                  const uint points_off, // [P, 3]
-                                  __global int* restrict counts,
+// Blocks cut the N = B P points of the whole batch.
+__kernel void triplane_sort_count(__global int* restrict counts,
                                   const uint counts_off, // [blocks, K], zeroed
-                                  const int P, const int R, const float scale, const float offset,
-                                  const int points_per_block, const int blocks) {
+                                  __global const float* restrict points,
+                                  const uint points_off, // [N, 3]
+                                  const int N, const int P, const int R, const float scale,
+                                  const float offset, const int points_per_block,
+                                  const int blocks) {
     points += points_off;
     counts += counts_off;
     const int b = get_global_id(0);
     if (b >= blocks)
         return;
-    __global int* row = counts + (size_t)b * (size_t)(3 * R * R);
-    const int p_end = min(P, (b + 1) * points_per_block);
+    __global int* row = counts + (size_t)b * (size_t)(3 * (N / P) * R * R);
+    const int p_end = min(N, (b + 1) * points_per_block);
     for (int p = b * points_per_block; p < p_end; ++p)
         for (int k = 0; k < 3; ++k)
-            ++row[tri_cell(points, p, k, R, scale, offset)];
+            ++row[tri_cell(points, p, k, P, R, scale, offset)];
 }
 
 // Per key, down the blocks: counts[b, key] becomes the number of entries of key in blocks < b,
@@ -361,11 +375,11 @@ __kernel void triplane_sort_key_scan(__global int* restrict start, const uint st
 // sorted[start[key] + (entries of key in earlier blocks) + rank in block] = p: a stable scatter,
 // points in ascending order inside every cell. One work-item per block, walking it in order.
 __kernel void
-triplane_sort_scatter(__global const float* restrict points, const uint points_off, // [P, 3]
+triplane_sort_scatter(__global int* restrict sorted, const uint sorted_off, // [3 N]
                       __global int* restrict counts, const uint counts_off, // [blocks, K] cursors
-                      __global const int* restrict start, const uint start_off, // [K + 1]
-                      __global int* restrict sorted, const uint sorted_off,     // [3 P]
-                      const int P, const int R, const float scale, const float offset,
+                      __global const int* restrict start, const uint start_off,     // [K + 1]
+                      __global const float* restrict points, const uint points_off, // [N, 3]
+                      const int N, const int P, const int R, const float scale, const float offset,
                       const int points_per_block, const int blocks) {
     points += points_off;
     counts += counts_off;
@@ -374,11 +388,11 @@ triplane_sort_scatter(__global const float* restrict points, const uint points_o
     const int b = get_global_id(0);
     if (b >= blocks)
         return;
-    __global int* row = counts + (size_t)b * (size_t)(3 * R * R);
-    const int p_end = min(P, (b + 1) * points_per_block);
+    __global int* row = counts + (size_t)b * (size_t)(3 * (N / P) * R * R);
+    const int p_end = min(N, (b + 1) * points_per_block);
     for (int p = b * points_per_block; p < p_end; ++p)
         for (int k = 0; k < 3; ++k) {
-            const int key = tri_cell(points, p, k, R, scale, offset);
+            const int key = tri_cell(points, p, k, P, R, scale, offset);
             sorted[start[key] + row[key]++] = p;
         }
 }
@@ -386,13 +400,15 @@ triplane_sort_scatter(__global const float* restrict points, const uint points_o
 // d_planes[t, c..c+TRI_VEC) += sum of w * d_features over the points of the cells that have t as
 // a corner, cells in fixed order and points ascending. gid = t * nv + v (nv = C / TRI_VEC), so
 // neighbouring work-items read neighbouring channels of the same texel.
-__kernel void triplane_sort_gather(
-    __global const float* restrict points, const uint points_off,         // [P, 3]
-    __global const float* restrict d_features, const uint d_features_off, // [P, C|3C]
-    __global const int* restrict start, const uint start_off,             // [K + 1]
-    __global const int* restrict sorted, const uint sorted_off,           // [3 P]
-    __global float* restrict d_planes, const uint d_planes_off,           // [3, R, R, C]
-    const int R, const int C, const float scale, const float offset, const int concat) {
+__kernel void
+triplane_sort_gather(__global float* restrict d_planes, const uint d_planes_off, // [B, 3, R, R, C]
+                     __global const int* restrict start, const uint start_off,   // [K + 1]
+                     __global const int* restrict sorted, const uint sorted_off, // [3 N]
+                     __global const float* restrict d_features,
+                     const uint d_features_off,                                    // [N, C|3C]
+                     __global const float* restrict points, const uint points_off, // [N, 3]
+                     const int B, const int R, const int C, const float scale, const float offset,
+                     const int concat) {
     points += points_off;
     d_features += d_features_off;
     start += start_off;
@@ -400,12 +416,13 @@ __kernel void triplane_sort_gather(
     d_planes += d_planes_off;
     const int nv = C / TRI_VEC;
     const int gid = get_global_id(0);
-    const int t = gid / nv;
-    if (t >= 3 * R * R)
+    const int t = gid / nv; // texel of the batch: (s * 3 + k) R R + row R + col
+    if (t >= 3 * B * R * R)
         return;
     const int c = (gid - t * nv) * TRI_VEC;
-    const int k = t / (R * R);
-    const int row = (t - k * R * R) / R, col = t - k * R * R - row * R;
+    const int sk = t / (R * R); // s * 3 + k
+    const int k = sk % 3;
+    const int row = (t - sk * R * R) / R, col = t - sk * R * R - row * R;
     const int a_axis = k == 2 ? 1 : 0, b_axis = k == 0 ? 1 : 2;
     const int W = concat ? 3 * C : C;
     const int ch = (concat ? k * C : 0) + c;
@@ -419,7 +436,7 @@ __kernel void triplane_sort_gather(
             const int cc = col - dc;
             if (cc < 0 || cc > R - 2)
                 continue;
-            const int key = (k * R + cr) * R + cc;
+            const int key = (sk * R + cr) * R + cc;
             const int e_end = start[key + 1];
             for (int e = start[key]; e < e_end; ++e) {
                 const int p = sorted[e];

@@ -143,11 +143,12 @@ SelfCheckResult check_sdf(Context& ctx) {
     ctx.write(t_dsdf, d_sdf);
     ctx.write(t_dparams, std::vector<float>(n_params, 0.f));
 
-    ops::sdf_forward(ctx, d, t_planes, t_params, t_points, P, t_sdf);
-    ops::sdf_grid(ctx, d, t_planes, t_params, G, t_grid);
-    ops::SdfWorkspace ws;
-    ops::sdf_backward(ctx, d, t_planes, t_params, t_points, P, t_dsdf, nullptr, t_dparams,
-                      &t_dpoints, nullptr, ws);
+    ops::sdf_forward(ctx, d, t_sdf, nullptr, t_points, t_planes, t_params, P);
+    ops::sdf_grid(ctx, d, t_grid, t_planes, t_params, G);
+    Tensor ws =
+        ctx.tensor({static_cast<long>(ops::sdf_backward_workspace_elements(ctx.device(), d, P))});
+    ops::sdf_backward(ctx, d, &t_dpoints, nullptr, t_dparams, ws, t_dsdf, nullptr, t_points,
+                      t_planes, t_params, P);
 
     const HostDecoder host{d, {planes.begin(), planes.end()}, {params.begin(), params.end()}};
     std::vector<double> ref_sdf(P), ref_grid(static_cast<std::size_t>(G) * G * G);

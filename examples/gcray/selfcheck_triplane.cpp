@@ -43,9 +43,10 @@ SelfCheckResult check_triplane(Context& ctx) {
     ctx.write(tx, pts);
     ctx.write(tdf, df);
     ctx.write(tg, std::vector<float>(n_planes, 0.f));
-    ops::triplane_forward(ctx, d, tp, tx, kP, tf);
-    ops::TriplaneWorkspace ws;
-    ops::triplane_backward(ctx, d, tp, tx, kP, tdf, tg, &tgx, ws);
+    ops::triplane_forward(ctx, d, tf, tx, tp, kP);
+    Tensor ws = ctx.tensor(
+        {static_cast<long>(ops::triplane_backward_workspace_elements(ctx.device(), d, kP))});
+    ops::triplane_backward(ctx, d, &tgx, tg, ws, tdf, tx, tp, kP);
     const auto feats = ctx.read<float>(tf), grad = ctx.read<float>(tg), gx = ctx.read<float>(tgx);
 
     std::vector<double> ref_f(kP * W, 0.0), ref_g(n_planes, 0.0), ref_x(3 * kP, 0.0);

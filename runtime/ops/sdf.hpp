@@ -9,6 +9,14 @@
 //   W0 [Cf, H], b0 [H], W1 [H, H], b1 [H], ..., W(L-1) [H, H], b(L-1) [H], Wout [H, 1], bout [1]
 // with Cf = C (reduce sum) or 3C (reduce concat).
 //
+// Batch: d.plane.batch = B scenes share the one decoder (params) and each has its own planes:
+// planes [B, 3, R, R, C], points [B, P, 3], sdf [B, P], grid [B, G, G, G], all tight. d_params
+// sums over all B P points (scene-major order); d_planes is per scene. B = 1 is the unbatched op,
+// bit for bit.
+//
+// Argument order (runtime/ops/CONVENTIONS.md): outputs, workspace, inputs (points, upstream
+// gradients), then the planes and params (both read like parameters), then the sizes.
+//
 // Determinism: the backward recomputes the forward per point and writes each chunk's layer inputs
 // and pre-activation gradients to the workspace; every weight-gradient entry is then summed by a
 // single work-item in point order (per segment), and the segments are added in order. No float
@@ -29,7 +37,7 @@
 namespace gcray::ops {
 
 struct SdfDesc {
-    TriplaneDesc plane; // channels C, resolution R >= 2, bound B > 0, reduce (sum/concat)
+    TriplaneDesc plane; // channels C, resolution R >= 2, bound B > 0, reduce, batch (scenes)
     int hidden = 64;    // H, width of every hidden layer: 1..kSdfMaxHidden
     int layers = 2;     // hidden layers: 1..kSdfMaxLayers
     float beta = 100.f; // softplus sharpness: softplus(z) = log(1 + exp(beta z)) / beta, > 0
@@ -75,40 +83,46 @@ SdfTunables sdf_default_tunables(const DeviceInfo& device);
 
 // Every op below takes an optional `tunables` (nullptr: the device's defaults).
 
-// sdf[p] = F(points[p]) for p < P; features[p, :] = lookup(planes, points[p]) when non-null.
-//   planes [3, R, R, C]; params [sdf_param_count]; points [P, 3]; sdf [P]; features [P, Cf]
-void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params,
-                 const Tensor& points, int P, const Tensor& sdf, const Tensor* features = nullptr,
+// sdf[b, p] = F(planes[b], points[b, p]); features[b, p, :] = lookup(planes[b], points[b, p])
+// when non-null.
+//   sdf [B, P]; features [B, P, Cf]; points [B, P, 3]; planes [B, 3, R, R, C];
+//   params [sdf_param_count]
+void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& sdf, const Tensor* features,
+                 const Tensor& points, const Tensor& planes, const Tensor& params, int P,
                  const SdfTunables* tunables = nullptr);
 
-// grid[z, y, x] = F(-B + x s, -B + y s, -B + z s), s = 2B / (G - 1): the G^3 lattice spanning
-// [-B, B]^3, x fastest; each coordinate is rounded once, as fma(i, s, -B) in float.
-// 2 <= G <= kSdfMaxGrid; grid [G, G, G]. Enqueued in launches of tunables.grid_slab lattice points
-// (no points buffer), so that no single launch runs long (GPU watchdogs).
-void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params, int G,
-              const Tensor& grid, const SdfTunables* tunables = nullptr);
+// grid[b, z, y, x] = F(planes[b], (-B + x s, -B + y s, -B + z s)), s = 2B / (G - 1): the G^3
+// lattice spanning [-B, B]^3, x fastest; each coordinate is rounded once, as fma(i, s, -B) in
+// float. 2 <= G <= kSdfMaxGrid; grid [B, G, G, G]. Enqueued per scene in launches of
+// tunables.grid_slab lattice points (no points buffer), so that no single launch runs long (GPU
+// watchdogs).
+void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& planes,
+              const Tensor& params, int G, const SdfTunables* tunables = nullptr);
 
-// Device scratch of the backward, owned by the caller across calls; the op (re)allocates it on
-// first use and on growth. One workspace must not serve two calls in flight at once.
-struct SdfWorkspace {
-    Tensor saved;      // per-chunk layer inputs and pre-activation gradients
-    Tensor partial;    // [segments, sdf_param_count]: per-segment weight-gradient sums
-    Tensor weights_t;  // the hidden weights transposed, for back-propagation
-    Tensor d_features; // [P, Cf]: the gradient wrt the looked-up features after a backward
-                       // (sized for the whole P: 4 P Cf bytes, 400 MB at P = 2^20, Cf = 96)
-    TriplaneWorkspace triplane;
-};
+// f32 elements of the workspace sdf_backward needs for P points per scene (the triplane
+// backward's included, when d_planes is wanted; asking for it always is simplest).
+std::size_t sdf_backward_workspace_elements(const DeviceInfo& device, const SdfDesc& d, int P,
+                                            const SdfTunables* tunables = nullptr);
 
-// Backward of sdf_forward for the loss gradient d_sdf [P] (and d_features [P, Cf], the gradient
-// wrt the features output, when non-null):
-//   d_params [sdf_param_count]  ACCUMULATED (+=)
-//   d_points [P, 3]             ASSIGNED, when non-null
-//   d_planes [3, R, R, C]       ACCUMULATED (+=) by ops::triplane_backward, when non-null
-// Afterwards the first P * Cf elements of ws.d_features hold the gradient wrt the looked-up
-// features (d_features included).
-void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor& planes, const Tensor& params,
-                  const Tensor& points, int P, const Tensor& d_sdf, const Tensor* d_features,
-                  const Tensor& d_params, const Tensor* d_points, const Tensor* d_planes,
-                  SdfWorkspace& ws, const SdfTunables* tunables = nullptr);
+// The gradient wrt the looked-up features [B, P, Cf] (d_features included) that sdf_backward
+// leaves at the start of its workspace: a view of `workspace`, valid until it is reused.
+Tensor sdf_backward_feature_gradient(const SdfDesc& d, const Tensor& workspace, int P);
+
+// Backward of sdf_forward for the loss gradient d_sdf [B, P] (and d_features [B, P, Cf], the
+// gradient wrt the features output, when non-null):
+//   d_points [B, P, 3]          ASSIGNED, when non-null
+//   d_planes [B, 3, R, R, C]    ACCUMULATED (+=) by ops::triplane_backward, when non-null
+//   d_params [sdf_param_count]  ACCUMULATED (+=), summed over all B P points
+//   workspace                   f32 [>= sdf_backward_workspace_elements(...)], caller-owned
+void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor* d_points, const Tensor* d_planes,
+                  const Tensor& d_params, const Tensor& workspace, const Tensor& d_sdf,
+                  const Tensor* d_features, const Tensor& points, const Tensor& planes,
+                  const Tensor& params, int P, const SdfTunables* tunables = nullptr);
+// The same with the workspace taken from ctx.scratch("sdf.workspace") (tests, tools): the
+// Context's scratch only grows, and each growth is counted in ctx.counters().allocations.
+void sdf_backward(Context& ctx, const SdfDesc& d, const Tensor* d_points, const Tensor* d_planes,
+                  const Tensor& d_params, const Tensor& d_sdf, const Tensor* d_features,
+                  const Tensor& points, const Tensor& planes, const Tensor& params, int P,
+                  const SdfTunables* tunables = nullptr);
 
 } // namespace gcray::ops

@@ -52,20 +52,27 @@ int check_desc(const TriplaneDesc& d, int P, const char* op) {
     if (!(d.bound > 0.f) || !std::isfinite(d.bound))
         throw InvalidArgument(where(op, "bound must be finite and > 0, got ") +
                               std::to_string(d.bound));
+    if (d.batch < 1)
+        throw InvalidArgument(where(op, "batch must be >= 1, got ") + std::to_string(d.batch));
     if (P < 0)
         throw InvalidArgument(where(op, "P must be >= 0, got ") + std::to_string(P));
     if (d.reduce != TriplaneReduce::sum && d.reduce != TriplaneReduce::concat)
         throw InvalidArgument(where(op, "unknown reduce mode"));
-    const long R = d.resolution, C = d.channels;
-    const long width = d.reduce == TriplaneReduce::concat ? 3 * C : C;
-    if (3 * R * R * C + 1 > INT_MAX || static_cast<long>(P) * width > INT_MAX || 3L * P > INT_MAX)
-        throw InvalidArgument(where(op, "planes or features exceed the 32-bit index range "
-                                        "of the kernels"));
+    const long long B = d.batch, R = d.resolution, C = d.channels, N = B * P;
+    const long long width = d.reduce == TriplaneReduce::concat ? 3 * C : C;
+    if (B * 3 * R * R * C + 1 > INT_MAX || N * width > INT_MAX || 3 * N > INT_MAX)
+        throw InvalidArgument(where(op, "planes or features of the batch exceed the 32-bit index "
+                                        "range of the kernels"));
     return static_cast<int>(width);
 }
 
-std::size_t plane_elements(const TriplaneDesc& d) {
-    return 3 * static_cast<std::size_t>(d.resolution) * d.resolution * d.channels;
+std::size_t batch_plane_elements(const TriplaneDesc& d) {
+    return static_cast<std::size_t>(d.batch) * triplane_plane_elements(d);
+}
+
+// Points of the whole batch.
+std::size_t batch_points(const TriplaneDesc& d, int P) {
+    return static_cast<std::size_t>(d.batch) * static_cast<std::size_t>(P);
 }
 
 int vec_width(const TriplaneDesc& d) {
@@ -84,82 +91,129 @@ float coord_offset(const TriplaneDesc& d) {
     return static_cast<float>(d.resolution - 1) / 2.f;
 }
 
-// A scratch tensor of at least n elements, reallocated only when too small.
-void ensure(Context& ctx, Tensor& t, std::size_t n, DType dtype, const char* name) {
-    if (!t || t.dtype() != dtype || t.numel() < n)
-        t = ctx.tensor({static_cast<std::int64_t>(std::max<std::size_t>(n, 1))}, dtype, name);
-}
-
-int ceil_div(long a, long b) {
+int ceil_div(long long a, long long b) {
     return static_cast<int>((a + b - 1) / b);
 }
 
-// Returns true when it also assigned d_points.
-bool backward_stream(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
-                     const Tensor& planes, const Tensor& points, int P, const Tensor& d_features,
-                     const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws) {
-    const int R = d.resolution, C = d.channels;
-    const int nv = C / vec_width(d);
-    // One channel group: splitting channels would re-read every point per group.
-    const int groups = 1;
-    const int cus = static_cast<int>(std::max<cl_uint>(1, ctx.device().compute_units));
-    const int want = std::max(1, cus * tp.blocks_per_cu);
-    const std::size_t n = plane_elements(d);
+// Workspace sub-views start on 16-element (64-byte) boundaries, as fresh buffers do.
+std::size_t align16(std::size_t n) {
+    return (n + 15) / 16 * 16;
+}
+
+bool use_sort(const TriplaneParams& tp, TriplaneScheme scheme) {
+    return scheme == TriplaneScheme::sort ||
+           (scheme == TriplaneScheme::device_default && tp.sort != 0);
+}
+
+// The stream scheme's cut: `blocks` per scene of `per_block` points; B x (blocks - 1) copies.
+struct StreamPlan {
+    int blocks = 1, per_block = 0;
+    std::size_t copy_floats = 0; // B (blocks - 1) 3 R^2 C
+};
+
+StreamPlan stream_plan(const DeviceInfo& dev, const TriplaneDesc& d, const TriplaneParams& tp,
+                       int P) {
+    const int cus = static_cast<int>(std::max<cl_uint>(1, dev.compute_units));
+    // The batch's scenes already give parallelism: split each one only as far as the device
+    // still has idle compute units (B = 1: the unbatched cut).
+    const int want = ceil_div(std::max(1, cus * tp.blocks_per_cu), d.batch);
+    const std::size_t n = batch_plane_elements(d);
     // Many cores and big planes: cap the partial copies' memory (fewer blocks, less parallelism).
     const int by_memory =
         1 + static_cast<int>(std::min<std::size_t>(
                 INT_MAX - 1, static_cast<std::size_t>(tp.max_partial_floats) / n));
-    const int blocks = std::clamp(ceil_div(P, tp.min_block_points), 1, std::min(want, by_memory));
-    const int per_block = ceil_div(P, blocks);
-    const int copies = blocks - 1;
-    ensure(ctx, ws.partial, n * static_cast<std::size_t>(std::max(copies, 1)), DType::f32,
-           "triplane.partial");
+    StreamPlan s;
+    s.blocks = std::clamp(ceil_div(P, tp.min_block_points), 1, std::min(want, by_memory));
+    s.per_block = ceil_div(P, s.blocks);
+    s.copy_floats = n * static_cast<std::size_t>(s.blocks - 1);
+    return s;
+}
+
+// The sort scheme's cut of the batch's N = B P points, and its workspace layout (i32 elements).
+struct SortPlan {
+    int keys = 0, blocks = 1, per_block = 0;
+    std::size_t counts = 0, counts_at = 0, start_at = 0, sorted_at = 0, total = 0;
+};
+
+SortPlan sort_plan(const TriplaneDesc& d, const TriplaneParams& tp, int P) {
+    SortPlan s;
+    const long long N = static_cast<long long>(batch_points(d, P));
+    s.keys = 3 * d.batch * d.resolution * d.resolution;
+    const long by_memory = std::max(1L, tp.sort_max_counts / s.keys);
+    s.blocks = static_cast<int>(std::clamp<long>(ceil_div(N, tp.min_block_points), 1,
+                                                 std::min<long>(tp.sort_max_blocks, by_memory)));
+    s.per_block = ceil_div(N, s.blocks);
+    s.counts = static_cast<std::size_t>(s.blocks) * static_cast<std::size_t>(s.keys);
+    s.counts_at = 0;
+    s.start_at = align16(s.counts);
+    s.sorted_at = s.start_at + align16(static_cast<std::size_t>(s.keys) + 1);
+    s.total = s.sorted_at + 3 * static_cast<std::size_t>(N);
+    return s;
+}
+
+Tensor ints(const Tensor& ws, std::size_t at, std::size_t n, const char* name) {
+    return Tensor(ws.buffer(), ws.offset() + at,
+                  {static_cast<std::int64_t>(std::max<std::size_t>(n, 1))}, DType::i32, name);
+}
+
+// Returns true when it also assigned d_points.
+bool backward_stream(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
+                     const Tensor* d_points, const Tensor& d_planes, const Tensor& ws,
+                     const Tensor& d_features, const Tensor& points, const Tensor& planes, int P) {
+    const int R = d.resolution, C = d.channels;
+    const int nv = C / vec_width(d);
+    // One channel group: splitting channels would re-read every point per group.
+    const int groups = 1;
+    const StreamPlan sp = stream_plan(ctx.device(), d, tp, P);
+    const int copies = sp.blocks - 1;
+    const Tensor partial = copies > 0 ? ws.prefix({static_cast<std::int64_t>(sp.copy_floats)})
+                                      : d_planes; // unused: bound only to fill the argument
     if (copies > 0)
-        ctx.launch(kernel(ctx, d, "triplane_zero_i32"), Range(n * copies), Range(256), ws.partial,
-                   static_cast<int>(n * copies)); // 0 bits are 0.f
+        ctx.launch(kernel(ctx, d, "triplane_zero_i32"), Range(sp.copy_floats), Range(256), partial,
+                   static_cast<int>(sp.copy_floats)); // 0 bits are 0.f
     const bool with_points = d_points != nullptr && groups == 1;
-    ctx.launch(kernel(ctx, d, "triplane_backward_stream"), Range(blocks * groups), Range(1), planes,
-               points, d_features, d_planes, ws.partial, with_points ? *d_points : ws.partial, P, R,
-               C, coord_scale(d), coord_offset(d), d.reduce == TriplaneReduce::concat ? 1 : 0, nv,
-               groups, per_block, blocks, with_points ? 1 : 0);
+    ctx.launch(kernel(ctx, d, "triplane_backward_stream"),
+               Range(static_cast<std::size_t>(d.batch) * sp.blocks * groups), Range(1),
+               with_points ? *d_points : d_planes, d_planes, partial, d_features, points, planes,
+               d.batch, P, R, C, coord_scale(d), coord_offset(d),
+               d.reduce == TriplaneReduce::concat ? 1 : 0, nv, groups, sp.per_block, sp.blocks,
+               with_points ? 1 : 0);
     if (copies > 0)
-        ctx.launch(kernel(ctx, d, "triplane_reduce_partials"), Range(n),
-                   Range(static_cast<std::size_t>(tp.local)), d_planes, ws.partial,
-                   static_cast<int>(n), copies);
+        ctx.launch(kernel(ctx, d, "triplane_reduce_partials"), Range(batch_plane_elements(d)),
+                   Range(static_cast<std::size_t>(tp.local)), d_planes, partial, d.batch,
+                   static_cast<int>(triplane_plane_elements(d)), copies);
     return with_points;
 }
 
 void backward_sort(Context& ctx, const TriplaneDesc& d, const TriplaneParams& tp,
-                   const Tensor& points, int P, const Tensor& d_features, const Tensor& d_planes,
-                   TriplaneWorkspace& ws) {
+                   const Tensor& d_planes, const Tensor& ws, const Tensor& d_features,
+                   const Tensor& points, int P) {
     const int R = d.resolution, C = d.channels;
-    const int K = 3 * R * R;
-    const long by_memory = std::max(1L, tp.sort_max_counts / K);
-    const int blocks = static_cast<int>(std::clamp<long>(
-        ceil_div(P, tp.min_block_points), 1, std::min<long>(tp.sort_max_blocks, by_memory)));
-    const int per_block = ceil_div(P, blocks);
-    const std::size_t counts = static_cast<std::size_t>(blocks) * K;
-    ensure(ctx, ws.counts, counts, DType::i32, "triplane.counts");
-    ensure(ctx, ws.cell_start, static_cast<std::size_t>(K) + 1, DType::i32, "triplane.cell_start");
-    ensure(ctx, ws.sorted, 3 * static_cast<std::size_t>(P), DType::i32, "triplane.sorted");
+    const SortPlan sp = sort_plan(d, tp, P);
+    const int K = sp.keys, N = static_cast<int>(batch_points(d, P));
+    const Tensor counts = ints(ws, sp.counts_at, sp.counts, "triplane.counts");
+    const Tensor cell_start =
+        ints(ws, sp.start_at, static_cast<std::size_t>(K) + 1, "triplane.cell_start");
+    const Tensor sorted =
+        ints(ws, sp.sorted_at, 3 * static_cast<std::size_t>(N), "triplane.sorted");
     const float scale = coord_scale(d), offset = coord_offset(d);
     const std::size_t local = static_cast<std::size_t>(tp.local);
     const std::size_t serial_local = 1; // one serial walker per block, any block count
-    ctx.launch(kernel(ctx, d, "triplane_zero_i32"), Range(counts), Range(local), ws.counts,
-               static_cast<int>(counts));
-    ctx.launch(kernel(ctx, d, "triplane_sort_count"), Range(blocks), Range(serial_local), points,
-               ws.counts, P, R, scale, offset, per_block, blocks);
-    ctx.launch(kernel(ctx, d, "triplane_sort_column_scan"), Range(K), Range(local), ws.counts,
-               ws.cell_start, K, blocks);
+    ctx.launch(kernel(ctx, d, "triplane_zero_i32"), Range(sp.counts), Range(local), counts,
+               static_cast<int>(sp.counts));
+    ctx.launch(kernel(ctx, d, "triplane_sort_count"), Range(sp.blocks), Range(serial_local), counts,
+               points, N, P, R, scale, offset, sp.per_block, sp.blocks);
+    ctx.launch(kernel(ctx, d, "triplane_sort_column_scan"), Range(K), Range(local), counts,
+               cell_start, K, sp.blocks);
     const Kernel& scan = kernel(ctx, d, "triplane_sort_key_scan");
     const std::size_t scan_local = std::min<std::size_t>(256, scan.max_work_group_size);
-    ctx.launch(scan, Range(scan_local), Range(scan_local), ws.cell_start,
+    ctx.launch(scan, Range(scan_local), Range(scan_local), cell_start,
                LocalBytes{scan_local * sizeof(int)}, K);
-    ctx.launch(kernel(ctx, d, "triplane_sort_scatter"), Range(blocks), Range(serial_local), points,
-               ws.counts, ws.cell_start, ws.sorted, P, R, scale, offset, per_block, blocks);
+    ctx.launch(kernel(ctx, d, "triplane_sort_scatter"), Range(sp.blocks), Range(serial_local),
+               sorted, counts, cell_start, points, N, P, R, scale, offset, sp.per_block, sp.blocks);
     const std::size_t nv = static_cast<std::size_t>(C / vec_width(d));
     ctx.launch(kernel(ctx, d, "triplane_sort_gather"), Range(static_cast<std::size_t>(K) * nv),
-               Range(local), points, d_features, ws.cell_start, ws.sorted, d_planes, R, C, scale,
+               Range(local), d_planes, cell_start, sorted, d_features, points, d.batch, R, C, scale,
                offset, d.reduce == TriplaneReduce::concat ? 1 : 0);
 }
 
@@ -169,46 +223,63 @@ int triplane_feature_width(const TriplaneDesc& d) {
     return d.reduce == TriplaneReduce::concat ? 3 * d.channels : d.channels;
 }
 
-void triplane_forward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
-                      const Tensor& points, int P, const Tensor& features) {
+std::size_t triplane_plane_elements(const TriplaneDesc& d) {
+    return 3 * static_cast<std::size_t>(d.resolution) * d.resolution * d.channels;
+}
+
+std::size_t triplane_backward_workspace_elements(const DeviceInfo& device, const TriplaneDesc& d,
+                                                 int P, TriplaneScheme scheme) {
+    check_desc(d, P, "triplane_backward_workspace_elements");
+    const TriplaneParams tp = params_for(device);
+    const std::size_t n = use_sort(tp, scheme) ? sort_plan(d, tp, P).total
+                                               : stream_plan(device, d, tp, P).copy_floats;
+    return std::max<std::size_t>(n, 1);
+}
+
+void triplane_forward(Context& ctx, const TriplaneDesc& d, const Tensor& features,
+                      const Tensor& points, const Tensor& planes, int P) {
     const int width = check_desc(d, P, kFwd);
-    require_elements(planes, plane_elements(d), DType::f32, kFwd, "planes");
-    require_elements(points, 3 * static_cast<std::size_t>(P), DType::f32, kFwd, "points");
-    require_elements(features, static_cast<std::size_t>(P) * width, DType::f32, kFwd, "features");
-    if (P == 0)
+    const std::size_t N = batch_points(d, P);
+    require_elements(planes, batch_plane_elements(d), DType::f32, kFwd, "planes");
+    require_elements(points, 3 * N, DType::f32, kFwd, "points");
+    require_elements(features, N * width, DType::f32, kFwd, "features");
+    if (N == 0)
         return;
+    if (features.overlaps(points) || features.overlaps(planes))
+        throw InvalidArgument(where(kFwd, "features must not overlap points or planes"));
     const TriplaneParams tp = params_for(ctx.device());
     const int nv = d.channels / vec_width(d);
     const int vpi = std::clamp(tp.fwd_vpi, 1, nv);
     const int groups = ceil_div(nv, vpi);
-    if (static_cast<long>(P) * groups > INT_MAX)
-        throw InvalidArgument(where(kFwd, "P x channel groups exceeds the 32-bit index range"));
-    ctx.launch(kernel(ctx, d, "triplane_forward"),
-               Range(static_cast<std::size_t>(P) * static_cast<std::size_t>(groups)),
-               Range(static_cast<std::size_t>(tp.local)), planes, points, features, P, d.resolution,
-               d.channels, coord_scale(d), coord_offset(d),
+    if (static_cast<long long>(N) * groups > INT_MAX)
+        throw InvalidArgument(where(kFwd, "B x P x channel groups exceeds the 32-bit index range"));
+    ctx.launch(kernel(ctx, d, "triplane_forward"), Range(N * static_cast<std::size_t>(groups)),
+               Range(static_cast<std::size_t>(tp.local)), features, points, planes,
+               static_cast<int>(N), P, d.resolution, d.channels, coord_scale(d), coord_offset(d),
                d.reduce == TriplaneReduce::concat ? 1 : 0, vpi, groups);
 }
 
-void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
-                       const Tensor& points, int P, const Tensor& d_features,
-                       const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws) {
-    triplane_backward(ctx, d, planes, points, P, d_features, d_planes, d_points, ws,
-                      TriplaneScheme::device_default);
+void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor* d_points,
+                       const Tensor& d_planes, const Tensor& d_features, const Tensor& points,
+                       const Tensor& planes, int P, TriplaneScheme scheme) {
+    const std::size_t n = triplane_backward_workspace_elements(ctx.device(), d, P, scheme);
+    triplane_backward(ctx, d, d_points, d_planes, ctx.scratch("triplane.workspace", n), d_features,
+                      points, planes, P, scheme);
 }
 
-void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes,
-                       const Tensor& points, int P, const Tensor& d_features,
-                       const Tensor& d_planes, const Tensor* d_points, TriplaneWorkspace& ws,
-                       TriplaneScheme scheme) {
+void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor* d_points,
+                       const Tensor& d_planes, const Tensor& workspace, const Tensor& d_features,
+                       const Tensor& points, const Tensor& planes, int P, TriplaneScheme scheme) {
     const int width = check_desc(d, P, kBwd);
-    require_elements(planes, plane_elements(d), DType::f32, kBwd, "planes");
-    require_elements(points, 3 * static_cast<std::size_t>(P), DType::f32, kBwd, "points");
-    require_elements(d_features, static_cast<std::size_t>(P) * width, DType::f32, kBwd,
-                     "d_features");
-    require_elements(d_planes, plane_elements(d), DType::f32, kBwd, "d_planes");
+    const std::size_t N = batch_points(d, P);
+    require_elements(planes, batch_plane_elements(d), DType::f32, kBwd, "planes");
+    require_elements(points, 3 * N, DType::f32, kBwd, "points");
+    require_elements(d_features, N * width, DType::f32, kBwd, "d_features");
+    require_elements(d_planes, batch_plane_elements(d), DType::f32, kBwd, "d_planes");
     if (d_points)
-        require_elements(*d_points, 3 * static_cast<std::size_t>(P), DType::f32, kBwd, "d_points");
+        require_elements(*d_points, 3 * N, DType::f32, kBwd, "d_points");
+    require_elements(workspace, triplane_backward_workspace_elements(ctx.device(), d, P, scheme),
+                     DType::f32, kBwd, "workspace");
     if (d_planes.overlaps(planes) || d_planes.overlaps(d_features) || d_planes.overlaps(points))
         throw InvalidArgument(
             where(kBwd, "d_planes must not overlap planes, points or d_features"));
@@ -216,22 +287,23 @@ void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor& planes
                      d_points->overlaps(points) || d_points->overlaps(d_features)))
         throw InvalidArgument(
             where(kBwd, "d_points must not overlap planes, points, d_features or d_planes"));
-    if (P == 0)
+    if (workspace.overlaps(d_planes) || workspace.overlaps(planes) || workspace.overlaps(points) ||
+        workspace.overlaps(d_features) || (d_points && workspace.overlaps(*d_points)))
+        throw InvalidArgument(where(kBwd, "workspace must not overlap any other argument"));
+    if (N == 0)
         return;
     const TriplaneParams tp = params_for(ctx.device());
-    const bool sort = scheme == TriplaneScheme::sort ||
-                      (scheme == TriplaneScheme::device_default && tp.sort != 0);
     bool points_done = false;
-    if (sort)
-        backward_sort(ctx, d, tp, points, P, d_features, d_planes, ws);
+    if (use_sort(tp, scheme))
+        backward_sort(ctx, d, tp, d_planes, workspace, d_features, points, P);
     else
-        points_done =
-            backward_stream(ctx, d, tp, planes, points, P, d_features, d_planes, d_points, ws);
+        points_done = backward_stream(ctx, d, tp, d_points, d_planes, workspace, d_features, points,
+                                      planes, P);
     if (d_points && !points_done)
-        ctx.launch(kernel(ctx, d, "triplane_backward_points"), Range(static_cast<std::size_t>(P)),
-                   Range(static_cast<std::size_t>(tp.local)), planes, points, d_features, *d_points,
-                   P, d.resolution, d.channels, coord_scale(d), coord_offset(d),
-                   d.reduce == TriplaneReduce::concat ? 1 : 0);
+        ctx.launch(kernel(ctx, d, "triplane_backward_points"), Range(N),
+                   Range(static_cast<std::size_t>(tp.local)), *d_points, d_features, points, planes,
+                   static_cast<int>(N), P, d.resolution, d.channels, coord_scale(d),
+                   coord_offset(d), d.reduce == TriplaneReduce::concat ? 1 : 0);
 }
 
 } // namespace gcray::ops

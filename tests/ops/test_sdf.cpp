@@ -3,9 +3,12 @@
 // points inside and outside the cube; the grid mode on odd lattices; the backward (d_params,
 // d_points, d_planes, the feature gradient) against central finite differences of
 // L = sum(w * sdf) + sum(v * features) and against the analytic host backward over several
-// chunks and segments; += / = semantics; bit-identical repeats; sentinel guards; argument errors.
+// chunks and segments; += / = semantics; bit-identical repeats; sentinel guards; argument errors;
+// hidden width 256 and 4 hidden layers. Batches of B scenes sharing one decoder: per scene against
+// the host, against B unbatched calls, against finite differences, and repeated bit for bit.
 #include "runtime/ops/sdf.hpp"
 #include "runtime/ops/triplane.hpp"
+#include "tests/support/slice_pool.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -34,7 +37,8 @@ struct Axis {
 
 struct HostSdf {
     SdfDesc d;
-    std::vector<double> planes, params;
+    std::vector<double> planes, params; // planes of every scene of the batch
+    std::size_t scene_offset = 0;       // where the current scene's planes start in `planes`
 
     int Cf() const { return ops::sdf_feature_width(d); }
 
@@ -50,7 +54,7 @@ struct HostSdf {
         const std::size_t R = d.plane.resolution, C = d.plane.channels;
         *A = axis(pt[kPlaneAxes[k][0]]);
         *B = axis(pt[kPlaneAxes[k][1]]);
-        const std::size_t base = ((k * R + B->i0) * R + A->i0) * C;
+        const std::size_t base = scene_offset + ((k * R + B->i0) * R + A->i0) * C;
         off[0] = base, off[1] = base + C, off[2] = base + R * C, off[3] = base + R * C + C;
         w[0] = (1 - A->f) * (1 - B->f), w[1] = A->f * (1 - B->f);
         w[2] = (1 - A->f) * B->f, w[3] = A->f * B->f;
@@ -200,19 +204,27 @@ SdfDesc desc_of(const Shape& s) {
     return d;
 }
 
-// Host data of a problem: planes, parameters (fan-in scaled), points (some outside the cube).
+// Host data of a problem: planes, parameters (fan-in scaled), points (some outside the cube), for
+// a batch of B scenes of P points each (planes [B, 3, R, R, C], points [B, P, 3]).
 struct Problem {
     SdfDesc d;
-    int P = 0;
+    int P = 0; // per scene
     std::vector<float> planes, params, points;
+    int B() const { return d.plane.batch; }
+    int N() const { return B() * P; } // points of the batch
+    std::size_t plane_n() const {     // per scene
+        return 3 * static_cast<std::size_t>(d.plane.resolution) * d.plane.resolution *
+               d.plane.channels;
+    }
 };
 
-Problem make_problem(const Shape& s, std::uint32_t seed) {
+Problem make_problem(const Shape& s, std::uint32_t seed, int batch = 1) {
     Problem pr;
     pr.d = desc_of(s);
+    pr.d.plane.batch = batch;
     pr.P = s.P;
     const std::size_t R = s.R;
-    pr.planes = test::random_floats(3 * R * R * s.C, seed, -1.f, 1.f);
+    pr.planes = test::random_floats(batch * 3 * R * R * s.C, seed, -1.f, 1.f);
     pr.params = test::random_floats(ops::sdf_param_count(pr.d), seed + 1, -1.f, 1.f);
     for (const auto& o : ops::sdf_param_layout(pr.d)) {
         const float scale = 1.7f / std::sqrt(static_cast<float>(o.in));
@@ -221,8 +233,8 @@ Problem make_problem(const Shape& s, std::uint32_t seed) {
         for (int j = 0; j < o.out; ++j)
             pr.params[o.bias + j] *= 0.2f;
     }
-    pr.points = test::random_floats(3 * static_cast<std::size_t>(s.P), seed + 2, -1.15f * s.bound,
-                                    1.15f * s.bound);
+    pr.points = test::random_floats(3 * static_cast<std::size_t>(s.P) * batch, seed + 2,
+                                    -1.15f * s.bound, 1.15f * s.bound);
     return pr;
 }
 
@@ -239,13 +251,14 @@ Device upload(Context& ctx, const Problem& pr) {
             test::upload(ctx, pr.points)};
 }
 
-// Reference sdf and features of every point.
+// Reference sdf and features of every point of the batch.
 void host_forward(const Problem& pr, std::vector<double>& sdf, std::vector<double>& feat) {
-    const HostSdf h = host_of(pr);
+    HostSdf h = host_of(pr);
     const int Cf = h.Cf();
-    sdf.assign(pr.P, 0);
-    feat.assign(static_cast<std::size_t>(pr.P) * Cf, 0);
-    for (int p = 0; p < pr.P; ++p) {
+    sdf.assign(pr.N(), 0);
+    feat.assign(static_cast<std::size_t>(pr.N()) * Cf, 0);
+    for (int p = 0; p < pr.N(); ++p) {
+        h.scene_offset = static_cast<std::size_t>(p / pr.P) * pr.plane_n();
         const double pt[3] = {pr.points[3 * p], pr.points[3 * p + 1], pr.points[3 * p + 2]};
         sdf[p] = h.forward(pt);
         const std::vector<double> f = h.lookup(pt);
@@ -266,7 +279,7 @@ TEST_P(SdfForward, MatchesHostReference) {
     test::Guarded feat = test::guarded(ctx, static_cast<std::size_t>(pr.P) * Cf);
     test::upload_guarded(ctx, sdf, {});
     test::upload_guarded(ctx, feat, {});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view, &feat.view);
+    ops::sdf_forward(ctx, pr.d, sdf.view, &feat.view, dev.points, dev.planes, dev.params, pr.P);
     std::vector<double> ref_sdf, ref_feat;
     host_forward(pr, ref_sdf, ref_feat);
     const std::vector<float> got_sdf = test::download_guarded(ctx, sdf);
@@ -276,12 +289,12 @@ TEST_P(SdfForward, MatchesHostReference) {
 
     // Without the features output the sdf is the same, bit for bit.
     test::upload_guarded(ctx, sdf, {});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view);
+    ops::sdf_forward(ctx, pr.d, sdf.view, nullptr, dev.points, dev.planes, dev.params, pr.P);
     EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, sdf), got_sdf));
 
     // The inline lookup agrees with the triplane op's.
     Tensor tri = ctx.tensor({pr.P, Cf});
-    ops::triplane_forward(ctx, pr.d.plane, dev.planes, dev.points, pr.P, tri);
+    ops::triplane_forward(ctx, pr.d.plane, tri, dev.points, dev.planes, pr.P);
     EXPECT_TRUE(test::all_close(test::download(ctx, tri), to_double(got_feat), 1e-6, 1e-6));
 }
 
@@ -294,6 +307,9 @@ const Shape kShapes[] = {
     {1000, 32, 8, TriplaneReduce::concat, 24, 2, 0.75f},
     // H 13 and C 5 leave no vector width but 1; one hidden layer.
     {257, 5, 8, TriplaneReduce::concat, 13, 1, 1.f},
+    // The widest and deepest supported decoders (one point per work-item at H 256).
+    {301, 16, 9, TriplaneReduce::sum, 256, 2, 1.f},
+    {301, 8, 9, TriplaneReduce::concat, 32, 4, 1.f},
 };
 
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfForward, ::testing::ValuesIn(kShapes),
@@ -314,7 +330,7 @@ TEST_P(SdfGrid, MatchesHostReference) {
     test::upload_guarded(ctx, grid, {});
     ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
     tun.grid_slab = 101; // several slabs that do not align with rows or planes of the lattice
-    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, grid.view, &tun);
+    ops::sdf_grid(ctx, pr.d, grid.view, dev.planes, dev.params, G, &tun);
     const std::vector<float> got = test::download_guarded(ctx, grid);
 
     // The lattice coordinates as the kernel rounds them: one fma from -B in float.
@@ -342,7 +358,7 @@ TEST_P(SdfGrid, MatchesHostReference) {
         pts[3 * i + 2] = std::fma(static_cast<float>(i / (G * G)), step, -B);
     }
     Tensor tp = test::upload(ctx, pts), ts = ctx.tensor({static_cast<std::int64_t>(n)});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, tp, static_cast<int>(n), ts);
+    ops::sdf_forward(ctx, pr.d, ts, nullptr, tp, dev.planes, dev.params, static_cast<int>(n));
     EXPECT_TRUE(test::bit_identical(test::download(ctx, ts), got));
 }
 
@@ -367,22 +383,26 @@ Grads device_backward(Context& ctx, const Problem& pr, const Device& dev,
                       const ops::SdfTunables* tun = nullptr) {
     const int Cf = ops::sdf_feature_width(pr.d);
     const std::size_t np = ops::sdf_param_count(pr.d);
-    test::Guarded dparams = test::guarded(ctx, np), dpoints = test::guarded(ctx, 3 * pr.P);
+    test::Guarded dparams = test::guarded(ctx, np), dpoints = test::guarded(ctx, 3 * pr.N());
     test::Guarded dplanes = test::guarded(ctx, pr.planes.size());
     test::upload_guarded(ctx, dparams, std::vector<float>(np, 0.f));
     test::upload_guarded(ctx, dplanes, std::vector<float>(pr.planes.size(), 0.f));
-    test::upload_guarded(ctx, dpoints, std::vector<float>(3 * pr.P, 12345.f));
+    test::upload_guarded(ctx, dpoints, std::vector<float>(3 * pr.N(), 12345.f));
     Tensor tw = test::upload(ctx, w);
     Tensor tv = v ? test::upload(ctx, *v) : Tensor();
-    ops::SdfWorkspace ws;
-    ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, v ? &tv : nullptr,
-                      dparams.view, &dpoints.view, &dplanes.view, ws, tun);
+    // The workspace between sentinels: the op stays inside the size it asked for.
+    test::Guarded ws =
+        test::guarded(ctx, ops::sdf_backward_workspace_elements(ctx.device(), pr.d, pr.P, tun));
+    test::upload_guarded(ctx, ws, {});
+    ops::sdf_backward(ctx, pr.d, &dpoints.view, &dplanes.view, dparams.view, ws.view, tw,
+                      v ? &tv : nullptr, dev.points, dev.planes, dev.params, pr.P, tun);
     Grads g;
     g.d_params = test::download_guarded(ctx, dparams);
     g.d_points = test::download_guarded(ctx, dpoints);
     g.d_planes = test::download_guarded(ctx, dplanes);
-    std::vector<float> all = test::download(ctx, ws.d_features);
-    g.d_features.assign(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(pr.P) * Cf);
+    test::download_guarded(ctx, ws);
+    g.d_features = test::download(ctx, ops::sdf_backward_feature_gradient(pr.d, ws.view, pr.P));
+    EXPECT_EQ(g.d_features.size(), static_cast<std::size_t>(pr.N()) * Cf);
     return g;
 }
 
@@ -393,15 +413,16 @@ struct RefGrads {
 
 RefGrads host_backward(const Problem& pr, const std::vector<float>& w,
                        const std::vector<float>* v) {
-    const HostSdf h = host_of(pr);
+    HostSdf h = host_of(pr);
     const int Cf = h.Cf();
     RefGrads r;
     r.d_params.assign(pr.params.size(), 0);
     r.d_planes.assign(pr.planes.size(), 0);
-    r.d_points.assign(3 * pr.P, 0);
-    r.d_features.assign(static_cast<std::size_t>(pr.P) * Cf, 0);
+    r.d_points.assign(3 * pr.N(), 0);
+    r.d_features.assign(static_cast<std::size_t>(pr.N()) * Cf, 0);
     std::vector<double> df, vin(Cf);
-    for (int p = 0; p < pr.P; ++p) {
+    for (int p = 0; p < pr.N(); ++p) {
+        h.scene_offset = static_cast<std::size_t>(p / pr.P) * pr.plane_n();
         const double pt[3] = {pr.points[3 * p], pr.points[3 * p + 1], pr.points[3 * p + 2]};
         if (v)
             for (int c = 0; c < Cf; ++c)
@@ -413,12 +434,16 @@ RefGrads host_backward(const Problem& pr, const std::vector<float>& w,
     return r;
 }
 
-// L = sum_p w_p sdf_p + sum v . features on the host in double.
-double host_loss(const HostSdf& h, const std::vector<double>& pts, const std::vector<float>& w,
+// L = sum_p w_p sdf_p + sum v . features on the host in double, over the batch's points (point p
+// in scene p / (N / B)).
+double host_loss(HostSdf h, const std::vector<double>& pts, const std::vector<float>& w,
                  const std::vector<float>* v) {
     const int Cf = h.Cf();
+    const std::size_t per_scene = w.size() / static_cast<std::size_t>(h.d.plane.batch);
+    const std::size_t plane_n = h.planes.size() / static_cast<std::size_t>(h.d.plane.batch);
     double L = 0;
     for (std::size_t p = 0; p < w.size(); ++p) {
+        h.scene_offset = p / per_scene * plane_n;
         L += w[p] * h.forward(&pts[3 * p]);
         if (v) {
             const std::vector<double> f = h.lookup(&pts[3 * p]);
@@ -481,7 +506,9 @@ TEST_P(SdfBackwardFd, MatchesFiniteDifferences) {
     for (const std::vector<float>* vin : {static_cast<const std::vector<float>*>(nullptr), &v}) {
         SCOPED_TRACE(vin ? "with d_features" : "d_sdf only");
         const Grads g = device_backward(ctx, pr, dev, w, vin);
-        std::vector<std::size_t> params_at = every(pr.params.size(), 7, 3);
+        // Every 7th parameter; about 200 of the wide decoders' (the host loss is O(P H^2)).
+        std::vector<std::size_t> params_at =
+            every(pr.params.size(), std::max<std::size_t>(7, pr.params.size() / 200), 3);
         params_at.push_back(pr.params.size() - 1); // the output bias
         EXPECT_TRUE(test::all_close(pick(g.d_params, params_at),
                                     finite_differences(h, pts, w, vin, 0, params_at, step), atol,
@@ -506,7 +533,9 @@ TEST_P(SdfBackwardFd, MatchesFiniteDifferences) {
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackwardFd,
                          ::testing::Values(Shape{13, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f},
                                            Shape{13, 16, 8, TriplaneReduce::sum, 64, 2, 1.f},
-                                           Shape{13, 5, 8, TriplaneReduce::concat, 13, 1, 1.f}),
+                                           Shape{13, 5, 8, TriplaneReduce::concat, 13, 1, 1.f},
+                                           Shape{7, 4, 8, TriplaneReduce::sum, 256, 2, 1.f},
+                                           Shape{13, 3, 8, TriplaneReduce::concat, 16, 4, 1.f}),
                          [](const auto& pi) { return name_of(pi.param); });
 
 // The host's analytic backward is itself checked against differences, so that the larger
@@ -566,7 +595,9 @@ TEST_P(SdfBackward, MatchesHostBackward) {
     EXPECT_TRUE(test::bit_identical(a.d_features, b.d_features));
 }
 
-INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackward, ::testing::Values(kShapes[3], kShapes[4], kShapes[5]),
+INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackward,
+                         ::testing::Values(kShapes[3], kShapes[4], kShapes[5], kShapes[7],
+                                           kShapes[8]),
                          [](const auto& pi) { return name_of(pi.param); });
 
 // ---- Semantics, determinism, tunables ----
@@ -584,10 +615,11 @@ TEST(SdfSemantics, ParamsAndPlanesAccumulatePointsAssign) {
     Tensor dparams = test::upload(ctx, init_params), dplanes = test::upload(ctx, init_planes);
     Tensor dpoints = test::upload(ctx, test::random_floats(3 * pr.P, 610, 1e3f, 1e4f));
     Tensor tw = test::upload(ctx, w);
-    ops::SdfWorkspace ws;
+    Tensor ws = ctx.tensor({static_cast<std::int64_t>(
+        ops::sdf_backward_workspace_elements(ctx.device(), pr.d, pr.P))});
     for (int call = 1; call <= 2; ++call) {
-        ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, nullptr, dparams,
-                          &dpoints, &dplanes, ws);
+        ops::sdf_backward(ctx, pr.d, &dpoints, &dplanes, dparams, ws, tw, nullptr, dev.points,
+                          dev.planes, dev.params, pr.P);
         std::vector<double> want_params(np), want_planes(init_planes.size());
         for (std::size_t i = 0; i < np; ++i)
             want_params[i] = init_params[i] + call * static_cast<double>(g.d_params[i]);
@@ -598,8 +630,8 @@ TEST(SdfSemantics, ParamsAndPlanesAccumulatePointsAssign) {
         EXPECT_TRUE(test::bit_identical(test::download(ctx, dpoints), g.d_points));
     }
     // Without d_points and d_planes only the parameters move.
-    ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, tw, nullptr, dparams,
-                      nullptr, nullptr, ws);
+    ops::sdf_backward(ctx, pr.d, nullptr, nullptr, dparams, ws, tw, nullptr, dev.points, dev.planes,
+                      dev.params, pr.P);
     std::vector<double> want(np);
     for (std::size_t i = 0; i < np; ++i)
         want[i] = init_params[i] + 3.0 * g.d_params[i];
@@ -611,13 +643,13 @@ TEST(SdfDeterminism, RepeatsAreBitIdentical) {
     const Problem pr = make_problem(kShapes[4], 707);
     const Device dev = upload(ctx, pr);
     Tensor s1 = ctx.tensor({pr.P}), s2 = ctx.tensor({pr.P});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, s1);
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, s2);
+    ops::sdf_forward(ctx, pr.d, s1, nullptr, dev.points, dev.planes, dev.params, pr.P);
+    ops::sdf_forward(ctx, pr.d, s2, nullptr, dev.points, dev.planes, dev.params, pr.P);
     EXPECT_TRUE(test::bit_identical(test::download(ctx, s1), test::download(ctx, s2)));
     const int G = 9;
     Tensor g1 = ctx.tensor({G, G, G}), g2 = ctx.tensor({G, G, G});
-    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, g1);
-    ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, G, g2);
+    ops::sdf_grid(ctx, pr.d, g1, dev.planes, dev.params, G);
+    ops::sdf_grid(ctx, pr.d, g2, dev.planes, dev.params, G);
     EXPECT_TRUE(test::bit_identical(test::download(ctx, g1), test::download(ctx, g2)));
     // (Backward repeats are checked in SdfBackward.MatchesHostBackward.)
 }
@@ -639,7 +671,7 @@ TEST(SdfTunables, GpuStyleConfigurationMatchesHost) {
     tun.segments = 7;
     test::Guarded sdf = test::guarded(ctx, pr.P);
     test::upload_guarded(ctx, sdf, {});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, pr.P, sdf.view, nullptr, &tun);
+    ops::sdf_forward(ctx, pr.d, sdf.view, nullptr, dev.points, dev.planes, dev.params, pr.P, &tun);
     std::vector<double> ref_sdf, ref_feat;
     host_forward(pr, ref_sdf, ref_feat);
     EXPECT_TRUE(test::all_close(test::download_guarded(ctx, sdf), ref_sdf, 5e-6, 2e-5));
@@ -663,7 +695,7 @@ TEST(SdfRobustness, NanCoordinateReadsTheLowerFace) {
     const Device dev = upload(ctx, pr);
     test::Guarded sdf = test::guarded(ctx, 2);
     test::upload_guarded(ctx, sdf, {});
-    ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 2, sdf.view);
+    ops::sdf_forward(ctx, pr.d, sdf.view, nullptr, dev.points, dev.planes, dev.params, 2);
     const std::vector<float> s = test::download_guarded(ctx, sdf);
     EXPECT_TRUE(std::isfinite(s[0]));
     EXPECT_EQ(s[0], s[1]);
@@ -683,7 +715,7 @@ TEST(SdfErrors, RejectsBadArguments) {
            d_params = ctx.tensor({static_cast<std::int64_t>(ops::sdf_param_count(pr.d))});
     Tensor small_params = ctx.tensor({static_cast<std::int64_t>(pr.params.size() - 1)});
     Tensor small_points = ctx.tensor({29});
-    ops::SdfWorkspace ws;
+    Tensor ws = ctx.tensor({1 << 20});
     auto expect_invalid = [](auto&& fn, const char* needle) {
         try {
             fn();
@@ -693,77 +725,91 @@ TEST(SdfErrors, RejectsBadArguments) {
         }
     };
     expect_invalid(
-        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, small_params, dev.points, 10, sdf); },
+        [&] {
+            ops::sdf_forward(ctx, pr.d, sdf, nullptr, dev.points, dev.planes, small_params, 10);
+        },
         "params");
     expect_invalid(
-        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, small_points, 10, sdf); },
+        [&] {
+            ops::sdf_forward(ctx, pr.d, sdf, nullptr, small_points, dev.planes, dev.params, 10);
+        },
         "points");
     expect_invalid(
-        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 11, sdf); },
+        [&] { ops::sdf_forward(ctx, pr.d, sdf, nullptr, dev.points, dev.planes, dev.params, 11); },
         "points");
     expect_invalid(
-        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, -1, sdf); },
+        [&] { ops::sdf_forward(ctx, pr.d, sdf, nullptr, dev.points, dev.planes, dev.params, -1); },
         "negative");
     Tensor feat = ctx.tensor({29});
     expect_invalid(
-        [&] { ops::sdf_forward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, &feat); },
+        [&] { ops::sdf_forward(ctx, pr.d, sdf, &feat, dev.points, dev.planes, dev.params, 10); },
         "features");
     for (int H : {0, ops::kSdfMaxHidden + 1}) {
         SdfDesc bad = pr.d;
         bad.hidden = H;
         expect_invalid(
-            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            [&] {
+                ops::sdf_forward(ctx, bad, sdf, nullptr, dev.points, dev.planes, dev.params, 10);
+            },
             "hidden width");
     }
     for (int L : {0, ops::kSdfMaxLayers + 1}) {
         SdfDesc bad = pr.d;
         bad.layers = L;
         expect_invalid(
-            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            [&] {
+                ops::sdf_forward(ctx, bad, sdf, nullptr, dev.points, dev.planes, dev.params, 10);
+            },
             "layer count");
     }
     {
         SdfDesc bad = pr.d;
         bad.plane.resolution = 1;
         expect_invalid(
-            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            [&] {
+                ops::sdf_forward(ctx, bad, sdf, nullptr, dev.points, dev.planes, dev.params, 10);
+            },
             "resolution");
         bad = pr.d;
         bad.beta = 0.f;
         expect_invalid(
-            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            [&] {
+                ops::sdf_forward(ctx, bad, sdf, nullptr, dev.points, dev.planes, dev.params, 10);
+            },
             "beta");
         bad = pr.d;
         bad.plane.resolution = 9; // planes tensor now too small
         expect_invalid(
-            [&] { ops::sdf_forward(ctx, bad, dev.planes, dev.params, dev.points, 10, sdf); },
+            [&] {
+                ops::sdf_forward(ctx, bad, sdf, nullptr, dev.points, dev.planes, dev.params, 10);
+            },
             "planes");
     }
     Tensor grid = ctx.tensor({9 * 9 * 9 - 1});
-    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, 9, grid); }, "grid");
-    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, dev.planes, dev.params, 1, grid); }, "grid size");
+    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, grid, dev.planes, dev.params, 9); }, "grid");
+    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, grid, dev.planes, dev.params, 1); }, "grid size");
     expect_invalid(
         [&] {
-            ops::sdf_backward(ctx, pr.d, dev.planes, small_params, dev.points, 10, sdf, nullptr,
-                              d_params, nullptr, nullptr, ws);
+            ops::sdf_backward(ctx, pr.d, nullptr, nullptr, d_params, ws, sdf, nullptr, dev.points,
+                              dev.planes, small_params, 10);
         },
         "params");
     expect_invalid(
         [&] {
-            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, nullptr,
-                              small_params, nullptr, nullptr, ws);
+            ops::sdf_backward(ctx, pr.d, nullptr, nullptr, small_params, ws, sdf, nullptr,
+                              dev.points, dev.planes, dev.params, 10);
         },
         "d_params");
     expect_invalid(
         [&] {
-            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, small_points, 10, sdf, nullptr,
-                              d_params, nullptr, nullptr, ws);
+            ops::sdf_backward(ctx, pr.d, nullptr, nullptr, d_params, ws, sdf, nullptr, small_points,
+                              dev.planes, dev.params, 10);
         },
         "points");
     expect_invalid(
         [&] {
-            ops::sdf_backward(ctx, pr.d, dev.planes, dev.params, dev.points, 10, sdf, nullptr,
-                              d_params, &small_points, nullptr, ws);
+            ops::sdf_backward(ctx, pr.d, &small_points, nullptr, d_params, ws, sdf, nullptr,
+                              dev.points, dev.planes, dev.params, 10);
         },
         "d_points");
 }
@@ -781,6 +827,194 @@ TEST(SdfLayout, ParameterLayoutIsContiguousAndDocumented) {
     EXPECT_EQ(layout[3].bias + 1, ops::sdf_param_count(d));
     for (std::size_t l = 1; l < layout.size(); ++l)
         EXPECT_EQ(layout[l].weight, layout[l - 1].bias + layout[l - 1].out);
+}
+
+// ---- Batches of scenes sharing one decoder ----
+
+std::int64_t i64(std::size_t n) {
+    return static_cast<std::int64_t>(n);
+}
+
+template <class T>
+std::vector<T> part(const std::vector<T>& v, std::size_t first, std::size_t count) {
+    return std::vector<T>(v.begin() + static_cast<std::ptrdiff_t>(first),
+                          v.begin() + static_cast<std::ptrdiff_t>(first + count));
+}
+
+class SdfBatch : public ::testing::TestWithParam<Shape> {};
+
+// B = 3 scenes in one call, every tensor (workspace included) at an odd offset of one sentinel
+// pool: forward, grid and backward against the host per scene (d_params summed over all scenes),
+// and against three unbatched calls. Per-point results (sdf, features, grid, d_points, the feature
+// gradient) and d_planes (one triplane block per scene at this P) do not depend on the batching,
+// bit for bit; d_params sums the same terms in another grouping (chunks cross scenes), so it
+// agrees to rounding.
+TEST_P(SdfBatch, MatchesHostPerSceneAndSeparateCalls) {
+    Context& ctx = test::context();
+    const int B = 3, G = 7;
+    const Problem pr = make_problem(GetParam(), 1101, B);
+    const int P = pr.P, N = pr.N(), Cf = ops::sdf_feature_width(pr.d);
+    const std::size_t n = pr.plane_n(), np = pr.params.size(), g3 = G * G * G;
+    const std::vector<float> w = test::random_floats(N, 1102);
+    const std::vector<float> v = test::random_floats(static_cast<std::size_t>(N) * Cf, 1103);
+    ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
+    tun.grid_slab = 101;
+    const std::size_t ws_n = ops::sdf_backward_workspace_elements(ctx.device(), pr.d, P, &tun);
+    test::SlicePool pool(ctx,
+                         3 * pr.planes.size() + 3 * np + N * (2 * Cf + 12) + B * g3 + ws_n + 4096);
+    Tensor planes = pool.place({B, i64(n)}, pr.planes, "planes");
+    Tensor params = pool.place({i64(np)}, pr.params, "params");
+    Tensor points = pool.place({B, P, 3}, pr.points, "points");
+    Tensor sdf = pool.place({B, P}, {}, "sdf"), feat = pool.place({B, P, Cf}, {}, "features");
+    Tensor grid = pool.place({B, G, G, G}, {}, "grid");
+    Tensor dsdf = pool.place({B, P}, w, "d_sdf"), dfeat = pool.place({B, P, Cf}, v, "d_features");
+    Tensor dparams = pool.place({i64(np)}, std::vector<float>(np, 0.f), "d_params");
+    Tensor dplanes = pool.place({B, i64(n)}, std::vector<float>(pr.planes.size(), 0.f), "d_planes");
+    Tensor dpoints = pool.place({B, P, 3}, {}, "d_points");
+    Tensor ws = pool.place({i64(ws_n)}, {}, "workspace");
+    pool.upload();
+    ops::sdf_forward(ctx, pr.d, sdf, &feat, points, planes, params, P, &tun);
+    ops::sdf_grid(ctx, pr.d, grid, planes, params, G, &tun);
+    ops::sdf_backward(ctx, pr.d, &dpoints, &dplanes, dparams, ws, dsdf, &dfeat, points, planes,
+                      params, P, &tun);
+    const auto got_sdf = test::download(ctx, sdf), got_feat = test::download(ctx, feat);
+    const auto got_grid = test::download(ctx, grid), got_dparams = test::download(ctx, dparams);
+    const auto got_dplanes = test::download(ctx, dplanes), got_dpts = test::download(ctx, dpoints);
+    const auto got_dfeat = test::download(ctx, ops::sdf_backward_feature_gradient(pr.d, ws, P));
+    EXPECT_TRUE(pool.guards_intact());
+
+    std::vector<double> ref_sdf, ref_feat;
+    host_forward(pr, ref_sdf, ref_feat);
+    EXPECT_TRUE(test::all_close(got_sdf, ref_sdf, 5e-6, 2e-5)) << "sdf";
+    EXPECT_TRUE(test::all_close(got_feat, ref_feat, 1e-5, 1e-5)) << "features";
+    const RefGrads r = host_backward(pr, w, &v);
+    const double scale = std::sqrt(static_cast<double>(N));
+    EXPECT_TRUE(test::all_close(got_dparams, r.d_params, 2e-6 * scale, 2e-5)) << "d_params";
+    EXPECT_TRUE(test::all_close(got_dpts, r.d_points, 3e-5, 1e-4)) << "d_points";
+    EXPECT_TRUE(test::all_close(got_dplanes, r.d_planes, 2e-6 * scale, 2e-5)) << "d_planes";
+    EXPECT_TRUE(test::all_close(got_dfeat, r.d_features, 2e-6, 2e-5)) << "d_features";
+
+    // Scene by scene, each alone (B = 1) on buffers of its own; d_params accumulates over them.
+    SdfDesc one = pr.d;
+    one.plane.batch = 1;
+    Tensor oparams = test::upload(ctx, pr.params);
+    Tensor odparams = test::upload(ctx, std::vector<float>(np, 0.f));
+    Tensor ows =
+        ctx.tensor({i64(ops::sdf_backward_workspace_elements(ctx.device(), one, P, &tun))});
+    const HostSdf h = host_of(pr);
+    const float Bd = pr.d.plane.bound, step = 2.f * Bd / static_cast<float>(G - 1);
+    for (int b = 0; b < B; ++b) {
+        SCOPED_TRACE("scene " + std::to_string(b));
+        const std::size_t q0 = static_cast<std::size_t>(b) * P;
+        Tensor opl = test::upload(ctx, part(pr.planes, b * n, n));
+        Tensor opts = test::upload(ctx, part(pr.points, 3 * q0, 3 * P));
+        Tensor ods = test::upload(ctx, part(w, q0, P));
+        Tensor odf = test::upload(ctx, part(v, q0 * Cf, static_cast<std::size_t>(P) * Cf));
+        Tensor osdf = ctx.tensor({P}), ofeat = ctx.tensor({P, Cf}), ogrid = ctx.tensor({G, G, G});
+        Tensor odpl = test::upload(ctx, std::vector<float>(n, 0.f)), odpts = ctx.tensor({P, 3});
+        ops::sdf_forward(ctx, one, osdf, &ofeat, opts, opl, oparams, P, &tun);
+        ops::sdf_grid(ctx, one, ogrid, opl, oparams, G, &tun);
+        ops::sdf_backward(ctx, one, &odpts, &odpl, odparams, ows, ods, &odf, opts, opl, oparams, P,
+                          &tun);
+        EXPECT_TRUE(test::bit_identical(part(got_sdf, q0, P), test::download(ctx, osdf)));
+        EXPECT_TRUE(test::bit_identical(part(got_feat, q0 * Cf, static_cast<std::size_t>(P) * Cf),
+                                        test::download(ctx, ofeat)));
+        EXPECT_TRUE(test::bit_identical(part(got_grid, b * g3, g3), test::download(ctx, ogrid)));
+        EXPECT_TRUE(test::bit_identical(part(got_dpts, 3 * q0, 3 * P), test::download(ctx, odpts)));
+        EXPECT_TRUE(test::bit_identical(part(got_dplanes, b * n, n), test::download(ctx, odpl)));
+        EXPECT_TRUE(test::bit_identical(
+            part(got_dfeat, q0 * Cf, static_cast<std::size_t>(P) * Cf),
+            test::download(ctx, ops::sdf_backward_feature_gradient(one, ows, P))));
+        // The scene's lattice against the host.
+        HostSdf hb = h;
+        hb.scene_offset = b * n;
+        std::vector<double> ref(g3);
+        for (std::size_t i = 0; i < g3; ++i) {
+            const double pt[3] = {std::fma(static_cast<float>(i % G), step, -Bd),
+                                  std::fma(static_cast<float>((i / G) % G), step, -Bd),
+                                  std::fma(static_cast<float>(i / (G * G)), step, -Bd)};
+            ref[i] = hb.forward(pt);
+        }
+        EXPECT_TRUE(test::all_close(part(got_grid, b * g3, g3), ref, 5e-6, 2e-5)) << "grid";
+    }
+    EXPECT_TRUE(
+        test::all_close(got_dparams, to_double(test::download(ctx, odparams)), 2e-6 * scale, 2e-5))
+        << "d_params batched vs accumulated over separate calls";
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SdfBatch,
+                         ::testing::Values(Shape{301, 16, 9, TriplaneReduce::sum, 64, 2, 1.f},
+                                           Shape{301, 5, 8, TriplaneReduce::concat, 24, 3, 1.5f},
+                                           Shape{301, 8, 9, TriplaneReduce::sum, 256, 1, 1.f}),
+                         [](const auto& pi) { return "B3_" + name_of(pi.param); });
+
+// The batched backward against central differences of the batched host loss (scenes share the
+// decoder, so d_params sums over them; d_planes and d_points are per scene).
+TEST(SdfBatch, BackwardMatchesFiniteDifferences) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem({13, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f}, 1201, 3);
+    const Device dev = upload(ctx, pr);
+    const int Cf = ops::sdf_feature_width(pr.d);
+    const std::vector<float> w = test::random_floats(pr.N(), 1202);
+    const std::vector<float> v = test::random_floats(static_cast<std::size_t>(pr.N()) * Cf, 1203);
+    const HostSdf h = host_of(pr);
+    const std::vector<double> pts = to_double(pr.points);
+    const double step = 1e-6, atol = 1e-5, rtol = 1e-4;
+    const Grads g = device_backward(ctx, pr, dev, w, &v);
+    const auto params_at = every(pr.params.size(), 5, 2);
+    EXPECT_TRUE(test::all_close(pick(g.d_params, params_at),
+                                finite_differences(h, pts, w, &v, 0, params_at, step), atol, rtol))
+        << "d_params";
+    const auto planes_at = every(pr.planes.size(), 4, 1);
+    EXPECT_TRUE(test::all_close(pick(g.d_planes, planes_at),
+                                finite_differences(h, pts, w, &v, 1, planes_at, step), atol, rtol))
+        << "d_planes";
+    const auto points_at = every(pts.size(), 1);
+    EXPECT_TRUE(test::all_close(g.d_points, finite_differences(h, pts, w, &v, 2, points_at, step),
+                                atol, rtol))
+        << "d_points";
+}
+
+// Chunks that cross scene boundaries and several segments: the batched backward repeats bit for
+// bit and still matches the host.
+TEST(SdfBatch, RepeatsAreBitIdentical) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem({1001, 16, 17, TriplaneReduce::sum, 64, 2, 1.f}, 1301, 3);
+    const Device dev = upload(ctx, pr);
+    const std::vector<float> w = test::random_floats(pr.N(), 1302);
+    ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
+    tun.chunk = 700;
+    tun.segments = 3;
+    Tensor s1 = ctx.tensor({pr.N()}), s2 = ctx.tensor({pr.N()});
+    ops::sdf_forward(ctx, pr.d, s1, nullptr, dev.points, dev.planes, dev.params, pr.P, &tun);
+    ops::sdf_forward(ctx, pr.d, s2, nullptr, dev.points, dev.planes, dev.params, pr.P, &tun);
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, s1), test::download(ctx, s2)));
+    const Grads a = device_backward(ctx, pr, dev, w, nullptr, &tun);
+    const Grads b = device_backward(ctx, pr, dev, w, nullptr, &tun);
+    EXPECT_TRUE(test::bit_identical(a.d_params, b.d_params));
+    EXPECT_TRUE(test::bit_identical(a.d_points, b.d_points));
+    EXPECT_TRUE(test::bit_identical(a.d_planes, b.d_planes));
+    const RefGrads r = host_backward(pr, w, nullptr);
+    const double scale = std::sqrt(static_cast<double>(pr.N()));
+    EXPECT_TRUE(test::all_close(a.d_params, r.d_params, 2e-6 * scale, 2e-5));
+    EXPECT_TRUE(test::all_close(a.d_planes, r.d_planes, 2e-6 * scale, 2e-5));
+}
+
+TEST(SdfBatch, RejectsTensorsSizedForOneScene) {
+    Context& ctx = test::context();
+    const Problem pr = make_problem({10, 3, 8, TriplaneReduce::sum, 16, 2, 1.f}, 1401, 1);
+    const Device dev = upload(ctx, pr); // one scene's planes and points
+    SdfDesc two = pr.d;
+    two.plane.batch = 2;
+    Tensor sdf = ctx.tensor({20}), pts = ctx.tensor({20, 3}), grid = ctx.tensor({2, 5, 5, 5});
+    EXPECT_THROW(ops::sdf_forward(ctx, two, sdf, nullptr, pts, dev.planes, dev.params, 10),
+                 InvalidArgument);
+    EXPECT_THROW(ops::sdf_forward(ctx, two, sdf, nullptr, dev.points, dev.planes, dev.params, 10),
+                 InvalidArgument);
+    EXPECT_THROW(ops::sdf_grid(ctx, two, grid, dev.planes, dev.params, 5), InvalidArgument);
+    two.plane.batch = 0;
+    EXPECT_THROW(ops::sdf_forward(ctx, two, sdf, nullptr, pts, dev.planes, dev.params, 10),
+                 InvalidArgument);
 }
 
 } // namespace

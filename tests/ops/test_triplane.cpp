@@ -1,8 +1,11 @@
 // Triplane lookup against a double-precision host reference: forward (sum and concat) over odd
 // shapes and points inside, on and outside the cube; the plane adjoint of both backward schemes
 // against the host adjoint and central finite differences; d_points against finite differences;
-// bit-identical repeats; += semantics; sentinel guards; argument errors.
+// bit-identical repeats; += semantics; sentinel guards; argument errors. Batches of B scenes in
+// one call: per scene against the host reference and against B unbatched calls, gradients
+// against finite differences, repeats bit for bit, all on odd offsets of one sentinel pool.
 #include "runtime/ops/triplane.hpp"
+#include "tests/support/slice_pool.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -193,11 +196,15 @@ std::vector<float> run_backward(Context& ctx, const TriplaneDesc& d, const Tenso
                                 const Tensor& points, int P, const Tensor& df,
                                 const std::vector<float>& init, const test::Guarded* d_points,
                                 TriplaneScheme scheme) {
-    test::Guarded dp = test::guarded(ctx, plane_size(d));
+    test::Guarded dp = test::guarded(ctx, plane_size(d) * static_cast<std::size_t>(d.batch));
     test::upload_guarded(ctx, dp, init);
-    ops::TriplaneWorkspace ws;
-    ops::triplane_backward(ctx, d, planes, points, P, df, dp.view,
-                           d_points ? &d_points->view : nullptr, ws, scheme);
+    // The workspace sits between sentinels too: the op must stay inside the size it asked for.
+    test::Guarded ws =
+        test::guarded(ctx, ops::triplane_backward_workspace_elements(ctx.device(), d, P, scheme));
+    test::upload_guarded(ctx, ws, {});
+    ops::triplane_backward(ctx, d, d_points ? &d_points->view : nullptr, dp.view, ws.view, df,
+                           points, planes, P, scheme);
+    test::download_guarded(ctx, ws);
     return test::download_guarded(ctx, dp);
 }
 
@@ -212,7 +219,7 @@ TEST_P(TriplaneCase, ForwardMatchesHost) {
     Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts);
     test::Guarded out = test::guarded(ctx, static_cast<std::size_t>(P) * width(d));
     test::upload_guarded(ctx, out, {});
-    ops::triplane_forward(ctx, d, tp, tx, P, out.view);
+    ops::triplane_forward(ctx, d, out.view, tx, tp, P);
     const auto ref = forward_ref(d, to_double(planes), to_double(pts), P);
     EXPECT_TRUE(test::all_close(test::download_guarded(ctx, out), ref, forward_atol(d), 1e-5));
 }
@@ -274,8 +281,9 @@ TEST(Triplane, ForwardChannelSlicedLaunchMatchesHost) {
             test::upload_guarded(ctx, out, {});
             const float scale = static_cast<float>(d.resolution - 1) / (2.f * d.bound);
             const float offset = static_cast<float>(d.resolution - 1) / 2.f;
-            ctx.launch(k, Range(static_cast<std::size_t>(P * groups)), Range(64), tp, tx, out.view,
-                       P, d.resolution, d.channels, scale, offset, concat(d) ? 1 : 0, vpi, groups);
+            ctx.launch(k, Range(static_cast<std::size_t>(P * groups)), Range(64), out.view, tx, tp,
+                       P, P, d.resolution, d.channels, scale, offset, concat(d) ? 1 : 0, vpi,
+                       groups);
             EXPECT_TRUE(
                 test::all_close(test::download_guarded(ctx, out), ref, forward_atol(d), 1e-5))
                 << "vectors per item " << vpi;
@@ -321,7 +329,7 @@ TEST(Triplane, PlaneGradientMatchesFiniteDifferences) {
         Tensor feats = ctx.tensor({static_cast<std::int64_t>(P) * width(d)});
         auto device_loss = [&](const std::vector<float>& pl) {
             Tensor t = test::upload(ctx, pl);
-            ops::triplane_forward(ctx, d, t, tx, P, feats);
+            ops::triplane_forward(ctx, d, feats, tx, t, P);
             const auto f = test::download(ctx, feats);
             double s = 0;
             for (std::size_t i = 0; i < f.size(); ++i)
@@ -425,9 +433,9 @@ TEST(Triplane, RepeatsAreBitIdentical) {
         Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts),
                tdf = test::upload(ctx, df);
         Tensor f = ctx.tensor({static_cast<std::int64_t>(P) * width(d)});
-        ops::triplane_forward(ctx, d, tp, tx, P, f);
+        ops::triplane_forward(ctx, d, f, tx, tp, P);
         const auto f1 = test::download(ctx, f);
-        ops::triplane_forward(ctx, d, tp, tx, P, f);
+        ops::triplane_forward(ctx, d, f, tx, tp, P);
         EXPECT_TRUE(test::bit_identical(f1, test::download(ctx, f)));
 
         const std::vector<float> zeros(plane_size(d), 0.f);
@@ -438,13 +446,15 @@ TEST(Triplane, RepeatsAreBitIdentical) {
             test::Guarded dp1 = test::guarded(ctx, 3 * P), dp2 = test::guarded(ctx, 3 * P);
             test::upload_guarded(ctx, dp1, {});
             test::upload_guarded(ctx, dp2, {});
-            ops::TriplaneWorkspace ws; // reused across the two calls, as a caller would
+            Tensor ws = ctx.tensor( // reused across the two calls, as a caller would
+                {static_cast<std::int64_t>(
+                    ops::triplane_backward_workspace_elements(ctx.device(), d, P, s))});
             Tensor g1 = ctx.tensor({static_cast<std::int64_t>(plane_size(d))});
             Tensor g2 = ctx.tensor({static_cast<std::int64_t>(plane_size(d))});
             ctx.write(g1, zeros);
             ctx.write(g2, zeros);
-            ops::triplane_backward(ctx, d, tp, tx, P, tdf, g1, &dp1.view, ws, s);
-            ops::triplane_backward(ctx, d, tp, tx, P, tdf, g2, &dp2.view, ws, s);
+            ops::triplane_backward(ctx, d, &dp1.view, g1, ws, tdf, tx, tp, P, s);
+            ops::triplane_backward(ctx, d, &dp2.view, g2, ws, tdf, tx, tp, P, s);
             const auto a = test::download(ctx, g1), b = test::download(ctx, g2);
             EXPECT_TRUE(test::bit_identical(a, b));
             EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, dp1),
@@ -473,10 +483,12 @@ TEST(Triplane, BackwardAccumulatesPlanesAndAssignsPoints) {
     for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
         Tensor g = test::upload(ctx, init);
         Tensor dpts = test::upload(ctx, std::vector<float>(3 * P, 123.f));
-        ops::TriplaneWorkspace ws;
-        ops::triplane_backward(ctx, d, tp, tx, P, tdf, g, &dpts, ws, s);
+        // No workspace: the Context's scratch serves (it grows at most once per size).
+        ops::triplane_backward(ctx, d, &dpts, g, tdf, tx, tp, P, s);
         const auto once = test::download(ctx, dpts);
-        ops::triplane_backward(ctx, d, tp, tx, P, tdf, g, &dpts, ws, s);
+        const RuntimeCounters before = ctx.counters();
+        ops::triplane_backward(ctx, d, &dpts, g, tdf, tx, tp, P, s);
+        EXPECT_EQ(ctx.counters().allocations, before.allocations) << "scratch reused";
         std::vector<double> ref(grad.size());
         for (std::size_t i = 0; i < ref.size(); ++i)
             ref[i] = init[i] + 2 * grad[i];
@@ -497,9 +509,8 @@ TEST(Triplane, EmptyBatchAndNaNPoints) {
     Tensor none = ctx.tensor({1});
     test::Guarded g = test::guarded(ctx, plane_size(d));
     test::upload_guarded(ctx, g, planes);
-    ops::TriplaneWorkspace ws;
-    ops::triplane_forward(ctx, d, tp, none, 0, none);
-    ops::triplane_backward(ctx, d, tp, none, 0, none, g.view, nullptr, ws);
+    ops::triplane_forward(ctx, d, none, none, tp, 0);
+    ops::triplane_backward(ctx, d, nullptr, g.view, none, none, tp, 0);
     EXPECT_TRUE(test::bit_identical(test::download_guarded(ctx, g), planes));
 
     const float nan = std::numeric_limits<float>::quiet_NaN();
@@ -507,7 +518,7 @@ TEST(Triplane, EmptyBatchAndNaNPoints) {
     Tensor tx = test::upload(ctx, pts);
     test::Guarded out = test::guarded(ctx, 2 * 4);
     test::upload_guarded(ctx, out, {});
-    ops::triplane_forward(ctx, d, tp, tx, 2, out.view);
+    ops::triplane_forward(ctx, d, out.view, tx, tp, 2);
     std::vector<double> as_face = {-1.0, 0.5, -0.25, 0.1, -1.0, -1.0};
     EXPECT_TRUE(test::all_close(test::download_guarded(ctx, out),
                                 forward_ref(d, to_double(planes), as_face, 2), 1e-5, 1e-5));
@@ -522,12 +533,12 @@ TEST(Triplane, RejectsBadArguments) {
     Tensor planes = ctx.tensor({3, 8, 8, 4}), pts = ctx.tensor({P, 3}), feats = ctx.tensor({P, 4});
     Tensor dpl = ctx.tensor({3, 8, 8, 4}), dpts = ctx.tensor({P, 3});
     Tensor small = ctx.tensor({5}), ints = ctx.tensor({3 * 8 * 8 * 4}, DType::i32);
-    ops::TriplaneWorkspace ws;
+    Tensor ws = ctx.tensor({1 << 16});
     auto fwd = [&](const TriplaneDesc& dd, const Tensor& pl, const Tensor& x, int n,
-                   const Tensor& f) { ops::triplane_forward(ctx, dd, pl, x, n, f); };
+                   const Tensor& f) { ops::triplane_forward(ctx, dd, f, x, pl, n); };
     auto bwd = [&](const TriplaneDesc& dd, const Tensor& x, const Tensor& df, const Tensor& g,
                    const Tensor* gp) {
-        ops::triplane_backward(ctx, dd, planes, x, P, df, g, gp, ws);
+        ops::triplane_backward(ctx, dd, gp, g, ws, df, x, planes, P);
     };
     EXPECT_NO_THROW(fwd(d, planes, pts, P, feats));
     EXPECT_NO_THROW(bwd(d, pts, feats, dpl, &dpts));
@@ -567,6 +578,253 @@ TEST(Triplane, RejectsBadArguments) {
         EXPECT_NE(std::string(e.what()).find("triplane_forward"), std::string::npos) << e.what();
         EXPECT_NE(std::string(e.what()).find("features"), std::string::npos) << e.what();
     }
+}
+
+// ---- Batches of scenes in one call ----
+
+struct BatchCase {
+    int C, R, P;
+    TriplaneReduce reduce;
+};
+
+std::string batch_name(const ::testing::TestParamInfo<BatchCase>& info) {
+    const BatchCase& c = info.param;
+    return "B3_C" + std::to_string(c.C) + "_R" + std::to_string(c.R) + "_P" + std::to_string(c.P) +
+           (c.reduce == TriplaneReduce::sum ? "_sum" : "_concat");
+}
+
+class TriplaneBatch : public ::testing::TestWithParam<BatchCase> {};
+
+std::int64_t i64(std::size_t n) {
+    return static_cast<std::int64_t>(n);
+}
+
+// B = 3 scenes in one call, every tensor (workspace included) at an odd offset of one sentinel
+// pool: the forward and both backward schemes per scene against the host reference, and against
+// three unbatched calls on copies of each scene. The forward, d_points and the sort scheme's
+// d_planes do not depend on the batching (bit-identical); the stream scheme's d_planes is too
+// while a scene's points fit one block (P < 2048 here), otherwise it is cut differently and agrees
+// to rounding.
+TEST_P(TriplaneBatch, MatchesHostPerSceneAndSeparateCalls) {
+    Context& ctx = test::context();
+    const BatchCase c = GetParam();
+    const int B = 3, P = c.P;
+    TriplaneDesc d = desc({c.C, c.R, c.P, c.reduce});
+    d.batch = B;
+    TriplaneDesc one = d;
+    one.batch = 1;
+    const std::size_t n = plane_size(d), W = width(d), nP = static_cast<std::size_t>(P);
+    const auto planes = test::random_floats(B * n, 31);
+    std::vector<float> pts;
+    for (int b = 0; b < B; ++b) {
+        const auto s = mixed_points(P, d, 32 + b);
+        pts.insert(pts.end(), s.begin(), s.end());
+    }
+    const auto df = test::random_floats(B * nP * W, 35);
+    const auto init = test::random_floats(B * n, 36);
+    for (TriplaneScheme scheme : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+        SCOPED_TRACE(scheme == TriplaneScheme::stream ? "stream" : "sort");
+        const std::size_t ws_n =
+            ops::triplane_backward_workspace_elements(ctx.device(), d, P, scheme);
+        test::SlicePool pool(ctx, 4 * B * n + B * nP * (3 * W + 6) + ws_n + 4096);
+        Tensor tplanes = pool.place({B, 3, c.R, c.R, c.C}, planes, "planes");
+        Tensor tpts = pool.place({B, P, 3}, pts, "points");
+        Tensor tfeat = pool.place({B, P, i64(W)}, {}, "features");
+        Tensor tdf = pool.place({B, P, i64(W)}, df, "d_features");
+        Tensor tdpl = pool.place({B, 3, c.R, c.R, c.C}, init, "d_planes");
+        Tensor tdpts = pool.place({B, P, 3}, {}, "d_points");
+        Tensor tws = pool.place({i64(ws_n)}, {}, "workspace");
+        pool.upload();
+        ops::triplane_forward(ctx, d, tfeat, tpts, tplanes, P);
+        ops::triplane_backward(ctx, d, &tdpts, tdpl, tws, tdf, tpts, tplanes, P, scheme);
+        const auto feat = test::download(ctx, tfeat), dpl = test::download(ctx, tdpl);
+        const auto dpts = test::download(ctx, tdpts);
+        EXPECT_TRUE(pool.guards_intact());
+
+        for (int b = 0; b < B; ++b) {
+            SCOPED_TRACE("scene " + std::to_string(b));
+            const std::vector<float> pl(planes.begin() + b * n, planes.begin() + (b + 1) * n);
+            const std::vector<float> x(pts.begin() + b * 3 * nP, pts.begin() + (b + 1) * 3 * nP);
+            const std::vector<float> g(df.begin() + b * nP * W, df.begin() + (b + 1) * nP * W);
+            const std::vector<float> got_f(feat.begin() + b * nP * W,
+                                           feat.begin() + (b + 1) * nP * W);
+            const std::vector<float> got_pl(dpl.begin() + b * n, dpl.begin() + (b + 1) * n);
+            const std::vector<float> got_x(dpts.begin() + b * 3 * nP,
+                                           dpts.begin() + (b + 1) * 3 * nP);
+            EXPECT_TRUE(test::all_close(got_f, forward_ref(d, to_double(pl), to_double(x), P),
+                                        forward_atol(d), 1e-5));
+            std::vector<double> grad, abs_sum;
+            planes_adjoint_ref(d, to_double(x), P, to_double(g), grad, abs_sum);
+            for (std::size_t i = 0; i < n; ++i)
+                grad[i] += init[b * n + i];
+            const double scale = 1.0 + *std::max_element(abs_sum.begin(), abs_sum.end());
+            EXPECT_TRUE(test::all_close(got_pl, grad, (2e-7 * d.resolution + 1e-6) * scale, 1e-6));
+
+            // The same scene alone.
+            Tensor sp = test::upload(ctx, pl), sx = test::upload(ctx, x), sg = test::upload(ctx, g);
+            Tensor sf = ctx.tensor({P, i64(W)}), sdx = ctx.tensor({P, 3});
+            Tensor sdp = test::upload(
+                ctx, std::vector<float>(init.begin() + b * n, init.begin() + (b + 1) * n));
+            ops::triplane_forward(ctx, one, sf, sx, sp, P);
+            ops::triplane_backward(ctx, one, &sdx, sdp, sg, sx, sp, P, scheme);
+            EXPECT_TRUE(test::bit_identical(got_f, test::download(ctx, sf))) << "features";
+            EXPECT_TRUE(test::bit_identical(got_x, test::download(ctx, sdx))) << "d_points";
+            const auto alone = test::download(ctx, sdp);
+            if (scheme == TriplaneScheme::sort || P < 2048)
+                EXPECT_TRUE(test::bit_identical(got_pl, alone)) << "d_planes";
+            else
+                EXPECT_TRUE(test::all_close(got_pl, to_double(alone), 1e-6 * scale, 1e-6))
+                    << "d_planes";
+        }
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, TriplaneBatch,
+                         ::testing::Values(BatchCase{3, 7, 301, TriplaneReduce::concat},
+                                           BatchCase{16, 33, 301, TriplaneReduce::sum},
+                                           BatchCase{5, 9, 5003, TriplaneReduce::sum},
+                                           BatchCase{32, 17, 4099, TriplaneReduce::concat}),
+                         batch_name);
+
+// The batched backward against central differences of the host forward: d_planes of every scene
+// (exact up to rounding: L is linear in the planes) and d_points at smooth points.
+TEST(TriplaneBatch, GradientsMatchFiniteDifferences) {
+    Context& ctx = test::context();
+    const int B = 3, P = 301;
+    TriplaneDesc d = desc({5, 7, P, TriplaneReduce::concat});
+    d.batch = B;
+    const std::size_t n = plane_size(d), W = width(d), nP = P;
+    const auto planes = test::random_floats(B * n, 41);
+    std::vector<float> pts;
+    for (int b = 0; b < B; ++b) {
+        const auto s = smooth_points(P, d, 42 + b);
+        pts.insert(pts.end(), s.begin(), s.end());
+    }
+    const auto df = test::random_floats(B * nP * W, 45);
+    Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts), tdf = test::upload(ctx, df);
+    for (TriplaneScheme scheme : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+        SCOPED_TRACE(scheme == TriplaneScheme::stream ? "stream" : "sort");
+        test::Guarded dpts = test::guarded(ctx, B * nP * 3);
+        test::upload_guarded(ctx, dpts, {});
+        const auto got =
+            run_backward(ctx, d, tp, tx, P, tdf, std::vector<float>(B * n, 0.f), &dpts, scheme);
+        const auto got_x = test::download_guarded(ctx, dpts);
+        const std::vector<double> xd = to_double(pts), dfd = to_double(df);
+        std::vector<double> pd = to_double(planes);
+        // L = sum over scenes of each scene's loss; entry i of the batch's planes is in scene i /
+        // n.
+        auto scene_loss = [&](int b, const std::vector<double>& pl, const std::vector<double>& x) {
+            const std::vector<double> pls(pl.begin() + b * n, pl.begin() + (b + 1) * n);
+            const std::vector<double> g(dfd.begin() + b * nP * W, dfd.begin() + (b + 1) * nP * W);
+            return loss_ref(d, pls, x, P, g);
+        };
+        std::vector<float> probe;
+        std::vector<double> want;
+        std::mt19937 rng(46);
+        for (int k = 0; k < 60; ++k) {
+            const std::size_t i = std::uniform_int_distribution<std::size_t>(0, B * n - 1)(rng);
+            const int b = static_cast<int>(i / n);
+            const std::vector<double> x(xd.begin() + b * 3 * nP, xd.begin() + (b + 1) * 3 * nP);
+            const double h = 1e-3, x0 = pd[i];
+            pd[i] = x0 + h;
+            const double lp = scene_loss(b, pd, x);
+            pd[i] = x0 - h;
+            const double lm = scene_loss(b, pd, x);
+            pd[i] = x0;
+            probe.push_back(got[i]);
+            want.push_back((lp - lm) / (2 * h));
+        }
+        EXPECT_TRUE(test::all_close(probe, want, 2e-5, 1e-5)) << "d_planes";
+
+        std::vector<double> want_x(B * nP * 3);
+        const double h = 1e-4 * d.bound;
+        for (int b = 0; b < B; ++b)
+            for (int p = 0; p < P; ++p) {
+                const std::size_t q = b * nP + p;
+                std::vector<double> x1(xd.begin() + 3 * q, xd.begin() + 3 * q + 3);
+                for (int a = 0; a < 3; ++a) {
+                    const double x0 = x1[a];
+                    const std::vector<double> pls(pd.begin() + b * n, pd.begin() + (b + 1) * n);
+                    const std::vector<double> g(dfd.begin() + q * W, dfd.begin() + (q + 1) * W);
+                    x1[a] = x0 + h;
+                    const double lp = loss_ref(d, pls, x1, 1, g);
+                    x1[a] = x0 - h;
+                    const double lm = loss_ref(d, pls, x1, 1, g);
+                    x1[a] = x0;
+                    want_x[3 * q + a] = (lp - lm) / (2 * h);
+                }
+            }
+        EXPECT_TRUE(test::all_close(
+            got_x, want_x, 1e-5 * (d.resolution - 1) / (2.0 * d.bound) * static_cast<double>(W),
+            1e-4))
+            << "d_points";
+    }
+}
+
+// A crowded batch (most points of every scene in one texel, scene 1 empty-handed elsewhere)
+// repeats bit for bit in both schemes, with the workspace reused.
+TEST(TriplaneBatch, RepeatsAreBitIdentical) {
+    Context& ctx = test::context();
+    const int B = 3, P = 4099;
+    TriplaneDesc d = desc({16, 32, P, TriplaneReduce::sum});
+    d.batch = B;
+    auto pts = mixed_points(B * P, d, 51);
+    std::mt19937 rng(52);
+    std::uniform_real_distribution<float> jitter(0.30f, 0.31f);
+    for (int q = 0; q < B * P; ++q)
+        if (q % P < 3000)
+            for (int a = 0; a < 3; ++a)
+                pts[3 * q + a] = jitter(rng);
+    const std::size_t n = plane_size(d);
+    const auto planes = test::random_floats(B * n, 53);
+    const auto df = test::random_floats(static_cast<std::size_t>(B) * P * width(d), 54);
+    Tensor tp = test::upload(ctx, planes), tx = test::upload(ctx, pts), tdf = test::upload(ctx, df);
+    for (TriplaneScheme s : {TriplaneScheme::stream, TriplaneScheme::sort}) {
+        SCOPED_TRACE(s == TriplaneScheme::stream ? "stream" : "sort");
+        Tensor ws =
+            ctx.tensor({i64(ops::triplane_backward_workspace_elements(ctx.device(), d, P, s))});
+        std::vector<float> first_pl, first_x;
+        for (int rep = 0; rep < 2; ++rep) {
+            Tensor g = test::upload(ctx, std::vector<float>(B * n, 0.f));
+            Tensor gx = ctx.tensor({B * P, 3});
+            ops::triplane_backward(ctx, d, &gx, g, ws, tdf, tx, tp, P, s);
+            const auto a = test::download(ctx, g), x = test::download(ctx, gx);
+            if (rep == 0) {
+                first_pl = a;
+                first_x = x;
+            } else {
+                EXPECT_TRUE(test::bit_identical(first_pl, a));
+                EXPECT_TRUE(test::bit_identical(first_x, x));
+            }
+        }
+    }
+}
+
+TEST(TriplaneBatch, RejectsBadBatches) {
+    Context& ctx = test::context();
+    TriplaneDesc d;
+    d.channels = 4;
+    d.resolution = 8;
+    d.batch = 2;
+    const int P = 10;
+    Tensor planes = ctx.tensor({2, 3, 8, 8, 4}), pts = ctx.tensor({2, P, 3});
+    Tensor feats = ctx.tensor({2, P, 4}), ws = ctx.tensor({1 << 16});
+    Tensor one_scene = ctx.tensor({3, 8, 8, 4}), few_points = ctx.tensor({P, 3});
+    EXPECT_NO_THROW(ops::triplane_forward(ctx, d, feats, pts, planes, P));
+    EXPECT_THROW(ops::triplane_forward(ctx, d, feats, pts, one_scene, P), InvalidArgument);
+    EXPECT_THROW(ops::triplane_forward(ctx, d, feats, few_points, planes, P), InvalidArgument);
+    Tensor dpl = ctx.tensor({2, 3, 8, 8, 4});
+    EXPECT_THROW(ops::triplane_backward(ctx, d, nullptr, one_scene, ws, feats, pts, planes, P),
+                 InvalidArgument);
+    EXPECT_THROW(ops::triplane_backward(ctx, d, nullptr, dpl, ctx.tensor({1}), feats, pts, planes,
+                                        P, TriplaneScheme::sort),
+                 InvalidArgument)
+        << "workspace too small";
+    EXPECT_THROW(ops::triplane_backward(ctx, d, nullptr, dpl, planes, feats, pts, planes, P),
+                 InvalidArgument)
+        << "workspace aliases planes";
+    d.batch = 0;
+    EXPECT_THROW(ops::triplane_forward(ctx, d, feats, pts, planes, P), InvalidArgument);
 }
 
 } // namespace

@@ -18,6 +18,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -351,7 +352,7 @@ TEST(OpsOnViews, TriplaneAndSdfOfOneSceneOfABatch) {
     const std::size_t plane_n = 3u * 9 * 9 * 8, pc = ops::sdf_param_count(d);
     const Floats planes = rnd(scenes * plane_n, 51), params = rnd(pc, 52, -0.5f, 0.5f);
     const Floats pts = rnd(P * 3, 53, -1.2f, 1.2f), dsdf = rnd(P, 54), dfeat = rnd(P * 8, 55);
-    test::SlicePool pool(ctx, 64 * 1024);
+    test::SlicePool pool(ctx, 128 * 1024);
     Tensor pplanes = pool.place({scenes, i64(plane_n)}, planes, "planes");
     Tensor pparams = pool.place({i64(pc)}, params, "params"), ppts = pool.place({P, 3}, pts, "pts");
     Tensor feat = pool.place({P, 8}, {}, "features"), sdf = pool.place({P}, {}, "sdf");
@@ -362,6 +363,10 @@ TEST(OpsOnViews, TriplaneAndSdfOfOneSceneOfABatch) {
            dparams = pool.place({i64(pc)}, Floats(pc, 0.f), "d_params");
     Tensor dplanes2 = pool.place({i64(plane_n)}, Floats(plane_n, 0.f), "d_planes_sdf");
     Tensor dpts2 = pool.place({P, 3}, {}, "d_points_sdf");
+    Tensor pws = pool.place(
+        {i64(std::max(ops::triplane_backward_workspace_elements(ctx.device(), d.plane, P),
+                      ops::sdf_backward_workspace_elements(ctx.device(), d, P)))},
+        {}, "workspace");
     pool.upload();
     const Tensor one = pplanes.rows(scene, 1).reshaped({i64(plane_n)});
 
@@ -375,19 +380,24 @@ TEST(OpsOnViews, TriplaneAndSdfOfOneSceneOfABatch) {
            odplanes2 = test::upload(ctx, Floats(plane_n, 0.f));
     Tensor odpts2 = ctx.tensor({P, 3});
 
-    ops::TriplaneWorkspace tw1, tw2;
-    ops::SdfWorkspace sw1, sw2;
+    // The workspaces are views too: one carved from the pool, one a buffer of its own.
+    const std::size_t tri_ws = ops::triplane_backward_workspace_elements(ctx.device(), d.plane, P);
+    const std::size_t sdf_ws = ops::sdf_backward_workspace_elements(ctx.device(), d, P);
+    Tensor ow1 = ctx.tensor({i64(tri_ws)}), ow2 = ctx.tensor({i64(sdf_ws)});
     for (int pass = 0; pass < 2; ++pass) {
         const bool v = pass == 0;
         const Tensor& pl = v ? one : oplanes;
-        ops::triplane_forward(ctx, d.plane, pl, v ? ppts : opts, P, v ? feat : ofeat);
-        ops::triplane_backward(ctx, d.plane, pl, v ? ppts : opts, P, v ? pdf : odf,
-                               v ? dplanes : odplanes, v ? &dpts : &odpts, v ? tw1 : tw2);
-        ops::sdf_forward(ctx, d, pl, v ? pparams : oparams, v ? ppts : opts, P, v ? sdf : osdf);
-        ops::sdf_grid(ctx, d, pl, v ? pparams : oparams, G, v ? grid : ogrid);
-        ops::sdf_backward(ctx, d, pl, v ? pparams : oparams, v ? ppts : opts, P, v ? pds : ods,
-                          nullptr, v ? dparams : odparams, v ? &dpts2 : &odpts2,
-                          v ? &dplanes2 : &odplanes2, v ? sw1 : sw2);
+        const Tensor w1 = v ? pws.slice(0, {i64(tri_ws)}) : ow1;
+        const Tensor w2 = v ? pws.slice(0, {i64(sdf_ws)}) : ow2;
+        ops::triplane_forward(ctx, d.plane, v ? feat : ofeat, v ? ppts : opts, pl, P);
+        ops::triplane_backward(ctx, d.plane, v ? &dpts : &odpts, v ? dplanes : odplanes, w1,
+                               v ? pdf : odf, v ? ppts : opts, pl, P);
+        ops::sdf_forward(ctx, d, v ? sdf : osdf, nullptr, v ? ppts : opts, pl,
+                         v ? pparams : oparams, P);
+        ops::sdf_grid(ctx, d, v ? grid : ogrid, pl, v ? pparams : oparams, G);
+        ops::sdf_backward(ctx, d, v ? &dpts2 : &odpts2, v ? &dplanes2 : &odplanes2,
+                          v ? dparams : odparams, w2, v ? pds : ods, nullptr, v ? ppts : opts, pl,
+                          v ? pparams : oparams, P);
     }
     EXPECT_TRUE(same(feat, ofeat));
     EXPECT_TRUE(same(dplanes, odplanes));
