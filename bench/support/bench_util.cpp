@@ -6,8 +6,11 @@
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <random>
+#include <string>
 #include <sys/resource.h>
+#include <thread>
 #include <unistd.h>
 
 namespace gcray::bench {
@@ -160,6 +163,56 @@ double others_percent(const CpuSnapshot& a, const CpuSnapshot& b) {
     const double others = (b.machine_busy_s - a.machine_busy_s) - (b.self_s - a.self_s);
     const double wall = b.wall_s - a.wall_s;
     return wall > 0 ? std::max(0.0, 100.0 * others / (wall * cpus)) : 0.0;
+}
+
+CacheSizes cache_sizes() {
+    CacheSizes c;
+    for (int i = 0; i < 8; ++i) {
+        const std::string dir =
+            "/sys/devices/system/cpu/cpu0/cache/index" + std::to_string(i) + "/";
+        std::ifstream level(dir + "level"), type(dir + "type"), size(dir + "size");
+        int lv = 0;
+        std::string ty, sz;
+        if (!(level >> lv) || !(type >> ty) || !(size >> sz))
+            continue;
+        long bytes = std::atol(sz.c_str());
+        if (!sz.empty() && (sz.back() == 'K' || sz.back() == 'k'))
+            bytes *= 1024;
+        else if (!sz.empty() && (sz.back() == 'M' || sz.back() == 'm'))
+            bytes *= 1024 * 1024;
+        if (lv == 1 && ty == "Data")
+            c.l1d = bytes;
+        else if (lv == 2 && ty != "Instruction")
+            c.l2 = bytes;
+        else if (lv == 3)
+            c.l3 = bytes;
+    }
+    return c;
+}
+
+const char* residency(double bytes, const CacheSizes& c) {
+    if (c.l1d > 0 && bytes <= static_cast<double>(c.l1d))
+        return "L1";
+    if (c.l2 > 0 && bytes <= static_cast<double>(c.l2))
+        return "L2";
+    if (c.l3 > 0 && bytes <= static_cast<double>(c.l3))
+        return "L3";
+    return "DRAM";
+}
+
+std::string cache_summary(const CacheSizes& c) {
+    return "L1d " + std::to_string(c.l1d / 1024) + "K, L2 " + std::to_string(c.l2 / 1024) +
+           "K, L3 " + std::to_string(c.l3 / 1024) + "K (cpu0)";
+}
+
+int device_threads() {
+    if (const char* t = std::getenv("POCL_MAX_PTHREAD_COUNT")) {
+        const int n = std::atoi(t);
+        if (n > 0)
+            return n;
+    }
+    const unsigned hw = std::thread::hardware_concurrency();
+    return hw > 0 ? static_cast<int>(hw) : 1;
 }
 
 } // namespace gcray::bench

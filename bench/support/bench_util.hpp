@@ -66,4 +66,20 @@ CpuSnapshot cpu_snapshot();
 // Percent of the machine's CPUs that other processes used between two snapshots.
 double others_percent(const CpuSnapshot& a, const CpuSnapshot& b);
 
+// The CPU caches of cpu0 from /sys/devices/system/cpu/cpu0/cache/index*/ (bytes; 0 when unknown),
+// so that a bandwidth figure can say whether its data were cache-resident.
+struct CacheSizes {
+    long l1d = 0, l2 = 0, l3 = 0;
+};
+CacheSizes cache_sizes();
+// Where a working set of `bytes` fits: "L1", "L2", "L3" or "DRAM" (the smallest level that holds
+// it; "DRAM" also when the sizes are unknown).
+const char* residency(double bytes, const CacheSizes& c);
+// "L1d 32K, L2 512K, L3 8192K" for banners.
+std::string cache_summary(const CacheSizes& c);
+
+// The thread count the OpenCL CPU device runs with: POCL_MAX_PTHREAD_COUNT when set, else the
+// hardware's thread count. Host peers use the same, so ratios compare like with like.
+int device_threads();
+
 } // namespace gcray::bench
