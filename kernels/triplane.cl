@@ -85,17 +85,21 @@ __kernel void
 triplane_forward(__global float* restrict features, const uint features_off,   // [N, C|3C]
                  __global const float* restrict points, const uint points_off, // [N, 3]
                  __global const float* restrict planes, const uint planes_off, // [B, 3, R, R, C]
-                 const int N, const int P, const int R, const int C, const float scale,
-                 const float offset, const int concat, const int vpi, const int groups) {
+                 const int P, const int R, const int C, const float scale, const float offset,
+                 const int concat, const int vpi, const int groups) {
     planes += planes_off;
     points += points_off;
     features += features_off;
+    // Dimension 1 is the scene, so that no work-item divides to find it (an integer division
+    // costs a fair share of a lookup on CPUs).
     const int gid = get_global_id(0);
-    const int p = gid / groups; // global point index, N = B P
-    if (p >= N)
+    const int pl = gid / groups; // point within the scene
+    if (pl >= P)
         return;
-    const int g = gid - p * groups;
-    planes += (size_t)(p / P) * (size_t)(3 * R * R * C);
+    const int g = gid - pl * groups;
+    const int scene = get_global_id(1);
+    const int p = scene * P + pl; // point of the batch
+    planes += (size_t)scene * (size_t)(3 * R * R * C);
     int o[3];
     float w[12];
     tri_point(points, p, R, C, scale, offset, o, w);
@@ -130,16 +134,18 @@ __kernel void triplane_backward_points(
     __global const float* restrict d_features, const uint d_features_off, // [N, C|3C]
     __global const float* restrict points, const uint points_off,         // [N, 3]
     __global const float* restrict planes, const uint planes_off,         // [B, 3, R, R, C]
-    const int N, const int P, const int R, const int C, const float scale, const float offset,
+    const int P, const int R, const int C, const float scale, const float offset,
     const int concat) {
     planes += planes_off;
     points += points_off;
     d_features += d_features_off;
     d_points += d_points_off;
-    const int p = get_global_id(0); // global point index, N = B P
-    if (p >= N)
+    const int pl = get_global_id(0); // point within the scene; dimension 1 is the scene
+    if (pl >= P)
         return;
-    planes += (size_t)(p / P) * (size_t)(3 * R * R * C);
+    const int scene = get_global_id(1);
+    const int p = scene * P + pl; // point of the batch
+    planes += (size_t)scene * (size_t)(3 * R * R * C);
     int ia[3], ib[3];
     float fa[3], fb[3], dx, dy, dz;
     int ix, iy, iz;
@@ -251,23 +257,25 @@ __kernel void triplane_backward_stream(
     }
 }
 
-// d_planes[s][i] += partial[s][0][i] + partial[s][1][i] + ... in copy order (n = 3 R R C).
+// d_planes[s][i] += partial[s][0][i] + partial[s][1][i] + ... in copy order (n = 3 R R C). The
+// scene is dimension 1 of the range, so no work-item divides (an integer division per element
+// costs as much as the sum itself on CPUs).
 __kernel void triplane_reduce_partials(__global float* restrict d_planes,
                                        const uint d_planes_off, // [B, n]
                                        __global const float* restrict partial,
                                        const uint partial_off, // [B, copies, n]
-                                       const int B, const int n, const int copies) {
+                                       const int n, const int copies) {
     d_planes += d_planes_off;
     partial += partial_off;
-    const int j = get_global_id(0);
-    if (j >= B * n)
+    const int i = get_global_id(0);
+    if (i >= n)
         return;
-    const int scene = j / n, i = j - scene * n;
-    __global const float* src = partial + (size_t)scene * (size_t)copies * (size_t)n + (size_t)i;
+    const size_t scene = get_global_id(1);
+    __global const float* src = partial + scene * (size_t)copies * (size_t)n + (size_t)i;
     float s = 0.f;
     for (int b = 0; b < copies; ++b)
         s += src[(size_t)b * (size_t)n];
-    d_planes[j] += s;
+    d_planes[scene * (size_t)n + (size_t)i] += s;
 }
 
 // ---- Backward into the planes, scheme "sort" (GPUs) ----

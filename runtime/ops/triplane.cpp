@@ -179,8 +179,9 @@ bool backward_stream(Context& ctx, const TriplaneDesc& d, const TriplaneParams& 
                d.reduce == TriplaneReduce::concat ? 1 : 0, nv, groups, sp.per_block, sp.blocks,
                with_points ? 1 : 0);
     if (copies > 0)
-        ctx.launch(kernel(ctx, d, "triplane_reduce_partials"), Range(batch_plane_elements(d)),
-                   Range(static_cast<std::size_t>(tp.local)), d_planes, partial, d.batch,
+        ctx.launch(kernel(ctx, d, "triplane_reduce_partials"),
+                   Range(triplane_plane_elements(d), static_cast<std::size_t>(d.batch)),
+                   Range(static_cast<std::size_t>(tp.local), 1), d_planes, partial,
                    static_cast<int>(triplane_plane_elements(d)), copies);
     return with_points;
 }
@@ -253,9 +254,11 @@ void triplane_forward(Context& ctx, const TriplaneDesc& d, const Tensor& feature
     const int groups = ceil_div(nv, vpi);
     if (static_cast<long long>(N) * groups > INT_MAX)
         throw InvalidArgument(where(kFwd, "B x P x channel groups exceeds the 32-bit index range"));
-    ctx.launch(kernel(ctx, d, "triplane_forward"), Range(N * static_cast<std::size_t>(groups)),
-               Range(static_cast<std::size_t>(tp.local)), features, points, planes,
-               static_cast<int>(N), P, d.resolution, d.channels, coord_scale(d), coord_offset(d),
+    ctx.launch(kernel(ctx, d, "triplane_forward"),
+               Range(static_cast<std::size_t>(P) * static_cast<std::size_t>(groups),
+                     static_cast<std::size_t>(d.batch)),
+               Range(static_cast<std::size_t>(tp.local), 1), features, points, planes, P,
+               d.resolution, d.channels, coord_scale(d), coord_offset(d),
                d.reduce == TriplaneReduce::concat ? 1 : 0, vpi, groups);
 }
 
@@ -300,10 +303,11 @@ void triplane_backward(Context& ctx, const TriplaneDesc& d, const Tensor* d_poin
         points_done = backward_stream(ctx, d, tp, d_points, d_planes, workspace, d_features, points,
                                       planes, P);
     if (d_points && !points_done)
-        ctx.launch(kernel(ctx, d, "triplane_backward_points"), Range(N),
-                   Range(static_cast<std::size_t>(tp.local)), *d_points, d_features, points, planes,
-                   static_cast<int>(N), P, d.resolution, d.channels, coord_scale(d),
-                   coord_offset(d), d.reduce == TriplaneReduce::concat ? 1 : 0);
+        ctx.launch(kernel(ctx, d, "triplane_backward_points"),
+                   Range(static_cast<std::size_t>(P), static_cast<std::size_t>(d.batch)),
+                   Range(static_cast<std::size_t>(tp.local), 1), *d_points, d_features, points,
+                   planes, P, d.resolution, d.channels, coord_scale(d), coord_offset(d),
+                   d.reduce == TriplaneReduce::concat ? 1 : 0);
 }
 
 } // namespace gcray::ops

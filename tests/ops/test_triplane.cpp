@@ -281,8 +281,8 @@ TEST(Triplane, ForwardChannelSlicedLaunchMatchesHost) {
             test::upload_guarded(ctx, out, {});
             const float scale = static_cast<float>(d.resolution - 1) / (2.f * d.bound);
             const float offset = static_cast<float>(d.resolution - 1) / 2.f;
-            ctx.launch(k, Range(static_cast<std::size_t>(P * groups)), Range(64), out.view, tx, tp,
-                       P, P, d.resolution, d.channels, scale, offset, concat(d) ? 1 : 0, vpi,
+            ctx.launch(k, Range(static_cast<std::size_t>(P * groups), 1), Range(64, 1), out.view,
+                       tx, tp, P, d.resolution, d.channels, scale, offset, concat(d) ? 1 : 0, vpi,
                        groups);
             EXPECT_TRUE(
                 test::all_close(test::download_guarded(ctx, out), ref, forward_atol(d), 1e-5))
