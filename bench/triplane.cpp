@@ -431,7 +431,7 @@ int main(int argc, char** argv) {
                         ctx, [&] { separate(bwd_one); }, o.warmup, o.reps);
                     const std::string name = stream ? "backward_stream+dpts" : "backward_sort+dpts";
                     report({name + "/separate", kB, C, R, P, sep_b, 2 * bytes_sum, copy_gbps,
-                            batch_planes_at, streamed_at},
+                            planes_at, streamed_at},
                            csv);
                     report({name + "/batched", kB, C, R, P, measure(ctx, bwd_all, o.warmup, o.reps),
                             2 * bytes_sum, copy_gbps, batch_planes_at, streamed_at,
