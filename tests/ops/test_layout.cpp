@@ -19,13 +19,6 @@ namespace {
 
 using Floats = std::vector<float>;
 
-::testing::AssertionResult close(const std::string& what, const Floats& got,
-                                 const std::vector<double>& ref, double atol, double rtol) {
-    ::testing::AssertionResult r = test::all_close(got, ref, atol, rtol);
-    std::printf("  %s: %s\n", what.c_str(), r.message());
-    return r;
-}
-
 std::size_t numel(const ops::PatchDesc& d) {
     return static_cast<std::size_t>(d.batch) * d.height * d.width * d.channels;
 }
@@ -137,8 +130,8 @@ TEST(Patches, PatchifyAndUnpatchifyMatchHost) {
         test::upload_guarded(ctx, out, {});
         test::upload_guarded(ctx, back, {});
         ops::patchify(ctx, d, out.view, ti);
-        EXPECT_TRUE(
-            close("patchify", test::download_guarded(ctx, out), patchify_ref(d, img), 0, 0));
+        EXPECT_TRUE(test::close_logged("patchify", test::download_guarded(ctx, out),
+                                       patchify_ref(d, img), 0, 0));
         // unpatchify is the inverse (and, being a permutation, the adjoint): patchify of its
         // output gives the tokens back exactly.
         ops::unpatchify(ctx, d, back.view, tt);
@@ -164,9 +157,10 @@ TEST_P(Resample, ForwardAndAdjointMatchHost) {
     ops::plane_resample(ctx, d, dst.view, ts);
     ops::plane_resample_adjoint(ctx, d, ds.view, tg);
     const Floats got = test::download_guarded(ctx, dst), got_ds = test::download_guarded(ctx, ds);
-    EXPECT_TRUE(close("resample " + name(d), got,
-                      resample_ref(d, std::vector<double>(src.begin(), src.end())), 1e-6, 1e-6));
-    EXPECT_TRUE(close("adjoint " + name(d), got_ds, adjoint_ref(d, g), 1e-5, 1e-5));
+    EXPECT_TRUE(test::close_logged("resample " + name(d), got,
+                                   resample_ref(d, std::vector<double>(src.begin(), src.end())),
+                                   1e-6, 1e-6));
+    EXPECT_TRUE(test::close_logged("adjoint " + name(d), got_ds, adjoint_ref(d, g), 1e-5, 1e-5));
     // <U a, g> = <a, U^T g>, both from the device results.
     double lhs = 0, rhs = 0, scale = 0;
     for (std::size_t i = 0; i < got.size(); ++i) {
@@ -220,7 +214,8 @@ TEST(ResampleBackward, MatchesFiniteDifferences) {
         sd[i] = keep;
         fd[i] = (lp - lm) / (2 * h);
     }
-    EXPECT_TRUE(close("adjoint vs finite differences", test::download(ctx, ds), fd, 1e-6, 1e-5));
+    EXPECT_TRUE(test::close_logged("adjoint vs finite differences", test::download(ctx, ds), fd,
+                                   1e-6, 1e-5));
 }
 
 // Views at odd offsets of one shared buffer, bit for bit against tensors of their own, twice.

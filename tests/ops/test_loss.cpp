@@ -21,14 +21,6 @@ namespace {
 
 using Floats = std::vector<float>;
 
-// all_close, with the max error printed so test logs record it.
-::testing::AssertionResult close(const std::string& what, const Floats& got,
-                                 const std::vector<double>& ref, double atol, double rtol) {
-    ::testing::AssertionResult r = test::all_close(got, ref, atol, rtol);
-    std::printf("  %s: %s\n", what.c_str(), r.message());
-    return r;
-}
-
 ops::LossParams config_params(int which) {
     if (which == 0)
         return ops::loss_params(test::context().device());
@@ -93,8 +85,8 @@ TEST_P(AbsOps, ForwardAndSignBackwardMatchHost) {
         ref[i] = std::fabs(x[i]);
         ref_d[i] = x[i] > 0 ? g[i] : x[i] < 0 ? -static_cast<double>(g[i]) : 0.0;
     }
-    EXPECT_TRUE(close("abs", test::download_guarded(ctx, out), ref, 0, 0));
-    EXPECT_TRUE(close("abs backward", test::download_guarded(ctx, dx), ref_d, 0, 0));
+    EXPECT_TRUE(test::close_logged("abs", test::download_guarded(ctx, out), ref, 0, 0));
+    EXPECT_TRUE(test::close_logged("abs backward", test::download_guarded(ctx, dx), ref_d, 0, 0));
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, AbsOps, ::testing::Values(1, 7, 257, 4099));
@@ -142,9 +134,10 @@ TEST_P(MaskedMean, ForwardAndBackwardMatchHost) {
             ops::masked_abs_mean_backward(ctx, dx.view, td, tx, tw, wsum.view, -1, alpha);
             const MeanRef r = mean_ref(x, wp);
             // Float sums of n terms: relative error well under 1e-6 for these sizes.
-            EXPECT_TRUE(close("mean (" + label + ")", test::download_guarded(ctx, out),
-                              {start + alpha * r.mean}, 1e-7, 2e-6));
-            EXPECT_TRUE(close("weight sum", test::download_guarded(ctx, wsum), {r.wsum}, 0, 1e-6));
+            EXPECT_TRUE(test::close_logged("mean (" + label + ")", test::download_guarded(ctx, out),
+                                           {start + alpha * r.mean}, 1e-7, 2e-6));
+            EXPECT_TRUE(test::close_logged("weight sum", test::download_guarded(ctx, wsum),
+                                           {r.wsum}, 0, 1e-6));
             std::vector<double> ref_d(n, 0.0);
             for (std::size_t i = 0; i < n; ++i)
                 if (r.wsum > 0)
@@ -153,12 +146,13 @@ TEST_P(MaskedMean, ForwardAndBackwardMatchHost) {
                                 : x[i] < 0 ? -1.0
                                            : 0.0) /
                                r.wsum;
-            EXPECT_TRUE(
-                close("mean backward", test::download_guarded(ctx, dx), ref_d, 1e-12, 2e-6));
+            EXPECT_TRUE(test::close_logged("mean backward", test::download_guarded(ctx, dx), ref_d,
+                                           1e-12, 2e-6));
             test::download_guarded(ctx, ws); // sentinels after the workspace
             // Without accumulate the previous value is replaced.
             ops::masked_abs_mean(ctx, out.view, wsum.view, ws.view, tx, tw, -1, 1.f, false, p);
-            EXPECT_TRUE(close("mean", test::download_guarded(ctx, out), {r.mean}, 1e-7, 2e-6));
+            EXPECT_TRUE(
+                test::close_logged("mean", test::download_guarded(ctx, out), {r.mean}, 1e-7, 2e-6));
         }
     }
 }
@@ -225,16 +219,16 @@ TEST(MaskedMeanBackward, MatchesFiniteDifferences) {
         xd[i] = keep;
         fd[i] = (lp - lm) / (2 * h);
     }
-    EXPECT_TRUE(
-        close("mean backward vs finite differences", test::download(ctx, dx), fd, 1e-7, 1e-5));
+    EXPECT_TRUE(test::close_logged("mean backward vs finite differences", test::download(ctx, dx),
+                                   fd, 1e-7, 1e-5));
     // The same for |x| alone: L = sum g_i |x_i|.
     const Floats g = test::random_floats(n, 33);
     Tensor tg = test::upload(ctx, g), da = ctx.tensor({23});
     ops::abs_backward(ctx, da, tg, tx);
     for (std::size_t i = 0; i < n; ++i)
         fd[i] = g[i] * (std::fabs(xd[i] + h) - std::fabs(xd[i] - h)) / (2 * h);
-    EXPECT_TRUE(
-        close("abs backward vs finite differences", test::download(ctx, da), fd, 1e-7, 1e-5));
+    EXPECT_TRUE(test::close_logged("abs backward vs finite differences", test::download(ctx, da),
+                                   fd, 1e-7, 1e-5));
 }
 
 // Views at odd offsets of one shared buffer, bit for bit against tensors of their own.

@@ -20,13 +20,6 @@ namespace {
 
 using Floats = std::vector<float>;
 
-::testing::AssertionResult close(const std::string& what, const Floats& got,
-                                 const std::vector<double>& ref, double atol, double rtol) {
-    ::testing::AssertionResult r = test::all_close(got, ref, atol, rtol);
-    std::printf("  %s: %s\n", what.c_str(), r.message());
-    return r;
-}
-
 // n indices into a table of `rows`, about one in seven out of range (negative, rows, huge).
 std::vector<int> random_indices(int n, int rows, unsigned seed) {
     std::mt19937 rng(seed);
@@ -87,9 +80,10 @@ TEST(GatherRows, GatherAndScatterAddMatchHost) {
                 ref_d[sz(r, k.cols) + c] += g[sz(i, k.cols) + c];
             }
         }
-        EXPECT_TRUE(close("gather " + name(k), test::download_guarded(ctx, out), ref, 0, 0));
-        EXPECT_TRUE(close("scatter-add " + name(k), test::download_guarded(ctx, dt), ref_d,
-                          1e-6 + 2e-7 * k.n, 1e-6));
+        EXPECT_TRUE(
+            test::close_logged("gather " + name(k), test::download_guarded(ctx, out), ref, 0, 0));
+        EXPECT_TRUE(test::close_logged("scatter-add " + name(k), test::download_guarded(ctx, dt),
+                                       ref_d, 1e-6 + 2e-7 * k.n, 1e-6));
     }
 }
 
@@ -126,11 +120,14 @@ TEST_P(ScaleRows, ForwardAndBackwardMatchHost) {
                 ref_ds[r] += static_cast<double>(g[i]) * x[i];
                 ref_nz[i] = static_cast<double>(s[r]) * x[i] + static_cast<double>(b[r]) * y[i];
             }
-        EXPECT_TRUE(close("scale_rows", test::download_guarded(ctx, out), ref, 1e-7, 1e-6));
-        EXPECT_TRUE(close("scale_rows d_x", test::download_guarded(ctx, dx), ref_dx, 1e-7, 1e-6));
-        EXPECT_TRUE(close("scale_rows d_s", test::download_guarded(ctx, ds), ref_ds,
-                          1e-6 + 2e-7 * k.cols, 1e-5));
-        EXPECT_TRUE(close("axpby_rows", test::download_guarded(ctx, nz), ref_nz, 1e-7, 1e-6));
+        EXPECT_TRUE(
+            test::close_logged("scale_rows", test::download_guarded(ctx, out), ref, 1e-7, 1e-6));
+        EXPECT_TRUE(test::close_logged("scale_rows d_x", test::download_guarded(ctx, dx), ref_dx,
+                                       1e-7, 1e-6));
+        EXPECT_TRUE(test::close_logged("scale_rows d_s", test::download_guarded(ctx, ds), ref_ds,
+                                       1e-6 + 2e-7 * k.cols, 1e-5));
+        EXPECT_TRUE(
+            test::close_logged("axpby_rows", test::download_guarded(ctx, nz), ref_nz, 1e-7, 1e-6));
     }
 }
 
@@ -209,8 +206,10 @@ TEST(RowsBackward, ChainedBackwardMatchesFiniteDifferences) {
         fd_t[i] = central(td, i);
     for (std::size_t i = 0; i < sd.size(); ++i)
         fd_s[i] = central(sd, i);
-    EXPECT_TRUE(close("d_table vs finite differences", test::download(ctx, dt), fd_t, 1e-6, 1e-5));
-    EXPECT_TRUE(close("d_s vs finite differences", test::download(ctx, ds), fd_s, 1e-6, 1e-5));
+    EXPECT_TRUE(test::close_logged("d_table vs finite differences", test::download(ctx, dt), fd_t,
+                                   1e-6, 1e-5));
+    EXPECT_TRUE(
+        test::close_logged("d_s vs finite differences", test::download(ctx, ds), fd_s, 1e-6, 1e-5));
 }
 
 TEST(RowsInPlace, OutputMayBeTheInput) {

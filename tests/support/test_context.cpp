@@ -2,6 +2,7 @@
 #include "tests/support/test_context.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <random>
@@ -85,6 +86,13 @@ std::vector<float> random_floats(std::size_t n, std::uint32_t seed, float lo, fl
       << "; worst at [" << worst << "]: got " << got[worst] << ", ref " << ref[worst]
       << "; max abs error " << max_abs;
     return ::testing::AssertionFailure() << s.str();
+}
+
+::testing::AssertionResult close_logged(const std::string& what, const std::vector<float>& got,
+                                        const std::vector<double>& ref, double atol, double rtol) {
+    ::testing::AssertionResult r = all_close(got, ref, atol, rtol);
+    std::printf("  %s: %s\n", what.c_str(), r.message());
+    return r;
 }
 
 Guarded guarded(Context& ctx, std::size_t n, std::size_t guard) {

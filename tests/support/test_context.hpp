@@ -26,6 +26,11 @@ std::vector<float> random_floats(std::size_t n, std::uint32_t seed, float lo = -
 ::testing::AssertionResult all_close(const std::vector<float>& got, const std::vector<double>& ref,
                                      double atol, double rtol);
 
+// all_close that also prints "what: <max error or first mismatch>", so test logs record the
+// errors measured.
+::testing::AssertionResult close_logged(const std::string& what, const std::vector<float>& got,
+                                        const std::vector<double>& ref, double atol, double rtol);
+
 // A device tensor of `n` elements followed by `guard` sentinel elements. fill_guard() writes the
 // sentinel, guard_intact() checks nothing wrote past element n.
 struct Guarded {
