@@ -3,6 +3,11 @@
 
 #include "runtime/tunables.hpp"
 
+#include <cstdlib>
+#include <map>
+#include <mutex>
+#include <string>
+
 namespace gcray::ops {
 
 GemmParams gemm_builtin_params(const DeviceInfo& device) {
@@ -82,7 +87,24 @@ GemmParams gemm_params_from(const DeviceInfo& device,
 }
 
 GemmParams gemm_default_params(const DeviceInfo& device) {
-    return gemm_params_from(device, tuning_databases());
+    // Every ops::gemm call without explicit params comes here, hundreds of times per training
+    // step: resolve once per (device, driver, $GCRAY_TUNING_FILE) instead of re-reading the
+    // databases and matching names each call. Errors are not cached, so a bad file keeps failing.
+    const char* env = std::getenv("GCRAY_TUNING_FILE");
+    const std::string key = device.platform_name + "|" + device.name + "|" + device.driver_version +
+                            "|" + (env != nullptr ? env : "");
+    static std::mutex mutex;
+    static std::map<std::string, GemmParams> resolved;
+    {
+        std::lock_guard<std::mutex> lock(mutex);
+        auto it = resolved.find(key);
+        if (it != resolved.end())
+            return it->second;
+    }
+    const GemmParams p = gemm_params_from(device, tuning_databases());
+    std::lock_guard<std::mutex> lock(mutex);
+    resolved.emplace(key, p);
+    return p;
 }
 
 std::string gemm_params_origin(const DeviceInfo& device) {
