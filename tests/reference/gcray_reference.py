@@ -748,7 +748,9 @@ def build_model(cfg):
 
 def load_checkpoint(path, dtype=torch.float64):
     """(model, cfg) from a gcray safetensors checkpoint (config JSON in __metadata__["config"]).
-    Every parameter must be present with its shape; extra tensors are errors."""
+    Every parameter must be present with its shape; unknown tensors under the network's
+    prefixes (encoder., triplane., sdf., denoiser.) are errors, other tensors (optimiser
+    state, say) are ignored."""
     tensors, meta = st_minimal.read(path)
     if "config" not in meta:
         raise ValueError(f"{path}: no __metadata__[\"config\"]")
@@ -756,7 +758,8 @@ def load_checkpoint(path, dtype=torch.float64):
     model = GCRayNet(cfg)
     expected = model.state_dict()
     missing = sorted(set(expected) - set(tensors))
-    extra = sorted(set(tensors) - set(expected))
+    prefixes = ("encoder.", "triplane.", "sdf.", "denoiser.")
+    extra = sorted(k for k in set(tensors) - set(expected) if k.startswith(prefixes))
     if missing or extra:
         raise ValueError(f"{path}: missing tensors {missing}, unexpected tensors {extra}")
     state = {}
