@@ -37,6 +37,13 @@ if(TARGET gcray_model)
     gcray_add_test(model_${stem} ${src})
     target_link_libraries(model_${stem} PRIVATE gcray_model)
   endforeach()
+  # The network's layers (model/nn) against finite differences.
+  file(GLOB GCRAY_NN_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/test_*.cpp)
+  foreach(src IN LISTS GCRAY_NN_TESTS)
+    get_filename_component(stem ${src} NAME_WE)
+    gcray_add_test(nn_${stem} ${src} nn/fd_check.cpp)
+    target_link_libraries(nn_${stem} PRIVATE gcray_model)
+  endforeach()
   # The BVH bound tests again on the plain-array lanes that targets without SSE2 compile.
   add_executable(model_test_bvh_bounds_portable model/test_bvh_bounds.cpp)
   target_compile_definitions(model_test_bvh_bounds_portable PRIVATE GCRAY_F4_PORTABLE)

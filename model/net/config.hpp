@@ -7,21 +7,21 @@
 namespace gcray::net {
 
 struct EncoderConfig {
-    int width = 128;      // We, a multiple of 32 (head dim 32) and of 4 (2-D sin-cos positions)
-    int depth = 4;        // transformer blocks
-    int mlp_ratio = 4;    // MLP hidden width = mlp_ratio * width
-    int conv_stem = 0;    // channels of a 3x3 convolution + GELU before the patch embedding; 0 = none
+    int width = 128;   // We, a multiple of 32 (head dim 32) and of 4 (2-D sin-cos positions)
+    int depth = 4;     // transformer blocks
+    int mlp_ratio = 4; // MLP hidden width = mlp_ratio * width
+    int conv_stem = 0; // channels of a 3x3 convolution + GELU before the patch embedding; 0 = none
 };
 
 struct TriplaneConfig {
-    int width = 128;       // Wh, a multiple of 32
-    int query_res = 8;     // Rq: 3 Rq^2 learned query tokens
-    int cross_blocks = 1;  // cross-attention blocks (queries attend to all image tokens)
-    int self_blocks = 2;   // self-attention blocks over the query tokens
+    int width = 128;      // Wh, a multiple of 32
+    int query_res = 8;    // Rq: 3 Rq^2 learned query tokens
+    int cross_blocks = 1; // cross-attention blocks (queries attend to all image tokens)
+    int self_blocks = 2;  // self-attention blocks over the query tokens
     int mlp_ratio = 4;
-    int channels = 16;     // C of each plane
-    int resolution = 32;   // R of the planes the SDF reads (>= query_res)
-    float bound = 1.5f;    // the planes cover [-bound, bound]^3 of the normalised frame
+    int channels = 16;   // C of each plane
+    int resolution = 32; // R of the planes the SDF reads (>= query_res)
+    float bound = 1.5f;  // the planes cover [-bound, bound]^3 of the normalised frame
 };
 
 struct SdfConfig {
@@ -32,17 +32,17 @@ struct SdfConfig {
 };
 
 struct DenoiserConfig {
-    int width = 128;                 // Wd, a multiple of 32
-    int depth = 4;                   // DiT blocks
+    int width = 128; // Wd, a multiple of 32
+    int depth = 4;   // DiT blocks
     int mlp_ratio = 4;
-    std::string prediction = "x0";   // "x0" (R_0) or "eps"
-    bool sdf_condition = true;       // false: zeros instead of F_theta(e(R_t)) (RayDiffusion-like)
-    bool detach_condition = false;   // true: no gradient from the denoiser into F_theta
+    std::string prediction = "x0"; // "x0" (R_0) or "eps"
+    bool sdf_condition = true;     // false: zeros instead of F_theta(e(R_t)) (RayDiffusion-like)
+    bool detach_condition = false; // true: no gradient from the denoiser into F_theta
 };
 
 struct DiffusionConfig {
-    int steps = 100;           // T
-    float beta_start = 1e-4f;  // linear betas beta_start .. beta_end
+    int steps = 100;          // T
+    float beta_start = 1e-4f; // linear betas beta_start .. beta_end
     float beta_end = 0.2f;
 };
 
@@ -50,7 +50,7 @@ struct LossConfig {
     float lambda_sdf = 1.f;
     float lambda_eik = 0.1f;
     float lambda_surf = 0.1f;
-    float eik_step = 0.01f;  // h of the central differences of L_eik
+    float eik_step = 0.01f; // h of the central differences of L_eik
 };
 
 struct ModelConfig {
