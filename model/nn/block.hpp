@@ -22,6 +22,7 @@ class Block {
     // d_res [B T, C]: on entry the gradient wrt the block's output, on return wrt its input x
     // (updated in place: the residual stream's gradient flows through every block in one buffer).
     void backward(Context& ctx, const Tensor& d_res, const Tensor& x, int B, int T);
+    Tensor output(int rows) const { return store_.act(out_, {rows, channels_}); }
     double forward_flops(int B, int T) const;
 
   private:
@@ -44,6 +45,7 @@ class CrossBlock {
     // d_res as in Block; d_context [B Tk, Ck] ACCUMULATES (the image tokens feed several users).
     void backward(Context& ctx, const Tensor& d_res, const Tensor& d_context, const Tensor& x,
                   const Tensor& context, int B, int T, int Tk);
+    Tensor output(int rows) const { return store_.act(out_, {rows, channels_}); }
     double forward_flops(int B, int T, int Tk) const;
 
   private:

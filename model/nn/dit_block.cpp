@@ -118,3 +118,11 @@ void DiTFinalLayer::backward(Context& ctx, const Tensor& d_x, const Tensor& d_c,
 }
 
 } // namespace gcray::nn
+
+namespace gcray::nn {
+
+double DiTFinalLayer::forward_flops(int B, int T) const {
+    return ada_.forward_flops(B) + linear_.forward_flops(B * T);
+}
+
+} // namespace gcray::nn

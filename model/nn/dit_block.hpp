@@ -23,6 +23,7 @@ class DiTBlock {
     // ACCUMULATES (every block reads the same c).
     void backward(Context& ctx, const Tensor& d_res, const Tensor& d_c, const Tensor& x,
                   const Tensor& c, int B, int T);
+    Tensor output(int rows) const { return store_.act(out_, {rows, channels_}); }
     double forward_flops(int B, int T) const;
 
   private:
@@ -47,6 +48,8 @@ class DiTFinalLayer {
     // d_x [B T, C] assigned from d_out [B T, out]; d_c [B, C] accumulates.
     void backward(Context& ctx, const Tensor& d_x, const Tensor& d_c, const Tensor& d_out,
                   const Tensor& x, const Tensor& c, int B, int T);
+    double forward_flops(int B, int T) const;
+    Tensor output(int rows) const { return linear_.output(rows); }
 
   private:
     Store& store_;

@@ -30,6 +30,8 @@ class PatchEmbedding {
     // d_patches [B N L, in] assigned when non-null; parameter gradients accumulate.
     void backward(Context& ctx, const Tensor* d_patches, const Tensor& d_tokens,
                   const Tensor& patches, int B, int N);
+    double forward_flops(int B, int N) const { return proj_.forward_flops(B * N * tokens_per_view_); }
+    Tensor output(int rows) const { return store_.act(out_, {rows, width_}); }
 
   private:
     Store& store_;
@@ -49,6 +51,8 @@ class TimestepEmbedding {
     Tensor forward(Context& ctx, const Tensor& t, int B);
     // Parameter gradients from d_c [B, width].
     void backward(Context& ctx, const Tensor& d_c, int B);
+    double forward_flops(int B) const { return fc1_.forward_flops(B) + fc2_.forward_flops(B); }
+    Tensor output(int B) const { return store_.act(c_, {B, width_}); }
 
   private:
     Store& store_;
