@@ -13,6 +13,9 @@
 namespace gcray::ops {
 namespace {
 
+// The term kinds of mean_partials (LS_TERM_* in kernels/loss.cl).
+constexpr int kTermAbs = 0, kTermAbsWeighted = 1, kTermEikonal = 2;
+
 int count(const Tensor& x, long n, const char* op) {
     const std::size_t elems = n < 0 ? x.numel() : static_cast<std::size_t>(n);
     // Chunk starts are int in the kernel, and the last chunk may reach past n by one chunk.
@@ -20,6 +23,46 @@ int count(const Tensor& x, long n, const char* op) {
         throw InvalidArgument(std::string(op) + ": " + std::to_string(elems) +
                               " elements exceed the 32-bit index range of the kernel");
     return static_cast<int>(elems);
+}
+
+// Points of a per-point tensor x [n, per_point] (n < 0: all of x); the kernels index its
+// n * per_point floats, and the largest tensor of the op has `widest` floats per point, with int.
+int point_count(const Tensor& x, long n, int per_point, int widest, const char* op) {
+    const std::size_t points =
+        n < 0 ? x.numel() / static_cast<std::size_t>(per_point) : static_cast<std::size_t>(n);
+    if (points > static_cast<std::size_t>(INT_MAX / 2 / widest))
+        throw InvalidArgument(std::string(op) + ": " + std::to_string(points) +
+                              " points exceed the 32-bit index range of the kernel");
+    return static_cast<int>(points);
+}
+
+void check_step(float h, const char* op) {
+    if (!(std::isfinite(h) && h > 0.f))
+        throw InvalidArgument(std::string(op) + ": the step h must be finite and > 0, got " +
+                              std::to_string(h));
+}
+
+// 1 / (2h) rounded once: the kernels multiply the differences by it.
+float inv_step(float h) {
+    return static_cast<float>(0.5 / static_cast<double>(h));
+}
+
+void check_alpha(float alpha, const char* op) {
+    if (!std::isfinite(alpha))
+        throw InvalidArgument(std::string(op) + ": alpha must be finite");
+}
+
+// The fixed chunking of the two-stage means: it depends on n and the tunables only, so the
+// summation order is fixed.
+struct Chunks {
+    std::size_t chunk = 0, groups = 0;
+};
+Chunks chunks(int elems, const LossParams& p) {
+    const auto local = static_cast<std::size_t>(p.local);
+    std::size_t chunk = (static_cast<std::size_t>(elems) + static_cast<std::size_t>(p.groups) - 1) /
+                        static_cast<std::size_t>(p.groups);
+    chunk = round_up(std::max(chunk, static_cast<std::size_t>(p.min_chunk)), local);
+    return {chunk, (static_cast<std::size_t>(elems) + chunk - 1) / chunk};
 }
 
 void check_params(const LossParams& p, const DeviceInfo& d, const char* op) {
@@ -100,8 +143,7 @@ void masked_abs_mean(Context& ctx, const Tensor& out, const Tensor& weight_sum,
     const char* op = "masked_abs_mean";
     check_params(p, ctx.device(), op);
     const int elems = count(x, n, op);
-    if (!std::isfinite(alpha))
-        throw InvalidArgument(std::string(op) + ": alpha must be finite");
+    check_alpha(alpha, op);
     require_elements(out, 1, DType::f32, op, "out");
     require_elements(weight_sum, 1, DType::f32, op, "weight_sum");
     require_elements(workspace, masked_abs_mean_workspace_elements(p), DType::f32, op, "workspace");
@@ -113,28 +155,24 @@ void masked_abs_mean(Context& ctx, const Tensor& out, const Tensor& weight_sum,
     require_disjoint(weight_sum, workspace, op, "weight_sum", "workspace");
     require_disjoint(workspace, x, op, "workspace", "x");
     require_disjoint(workspace, w, op, "workspace", "w");
-    // The chunking depends on n and the tunables only, so the summation order is fixed.
     const auto local = static_cast<std::size_t>(p.local);
-    std::size_t chunk = (static_cast<std::size_t>(elems) + static_cast<std::size_t>(p.groups) - 1) /
-                        static_cast<std::size_t>(p.groups);
-    chunk = round_up(std::max(chunk, static_cast<std::size_t>(p.min_chunk)), local);
-    const std::size_t groups = (static_cast<std::size_t>(elems) + chunk - 1) / chunk;
+    const auto [chunk, groups] = chunks(elems, p);
     const auto defs =
         Defines().set("LS_LOCAL", p.local).list(); // LS_BLOCK keeps its accuracy default
     const Tensor& wt = w ? w : x;                  // bound but unread without weights
     if (groups > 0)
-        ctx.launch(ctx.kernel("loss", "masked_abs_partials", defs), Range(groups * local),
-                   Range(local), workspace, x, wt, w ? 1 : 0, elems, static_cast<int>(chunk));
-    ctx.launch(ctx.kernel("loss", "masked_abs_finish", defs), Range(local), Range(local), out,
-               weight_sum, workspace, static_cast<int>(groups), alpha, accumulate ? 1 : 0);
+        ctx.launch(ctx.kernel("loss", "mean_partials", defs), Range(groups * local), Range(local),
+                   workspace, x, wt, w ? kTermAbsWeighted : kTermAbs, 0.f, elems,
+                   static_cast<int>(chunk));
+    ctx.launch(ctx.kernel("loss", "mean_finish", defs), Range(local), Range(local), out, weight_sum,
+               workspace, static_cast<int>(groups), alpha, accumulate ? 1 : 0);
 }
 
 void masked_abs_mean_backward(Context& ctx, const Tensor& d_x, const Tensor& d_out, const Tensor& x,
                               const Tensor& w, const Tensor& weight_sum, long n, float alpha) {
     const char* op = "masked_abs_mean_backward";
     const int elems = count(x, n, op);
-    if (!std::isfinite(alpha))
-        throw InvalidArgument(std::string(op) + ": alpha must be finite");
+    check_alpha(alpha, op);
     require_elements(d_x, static_cast<std::size_t>(elems), DType::f32, op, "d_x");
     require_elements(d_out, 1, DType::f32, op, "d_out");
     require_elements(x, static_cast<std::size_t>(elems), DType::f32, op, "x");
@@ -151,6 +189,79 @@ void masked_abs_mean_backward(Context& ctx, const Tensor& d_x, const Tensor& d_o
     ctx.launch(ctx.kernel("loss", "masked_abs_mean_backward"),
                Range(static_cast<std::size_t>(elems)), Range(elementwise_local_size(ctx.device())),
                d_x, d_out, x, w ? w : x, weight_sum, w ? 1 : 0, alpha, elems);
+}
+
+void eikonal_points(Context& ctx, const Tensor& out, const Tensor& points, float h, long n) {
+    const char* op = "eikonal_points";
+    const int pts = point_count(points, n, 3, 18, op);
+    check_step(h, op);
+    require_elements(out, 18 * static_cast<std::size_t>(pts), DType::f32, op, "out");
+    require_elements(points, 3 * static_cast<std::size_t>(pts), DType::f32, op, "points");
+    require_disjoint(out, points, op, "out", "points");
+    if (pts == 0)
+        return;
+    ctx.launch(ctx.kernel("loss", "eikonal_points"), Range(18 * static_cast<std::size_t>(pts)),
+               Range(elementwise_local_size(ctx.device())), out, points, h, pts);
+}
+
+std::size_t eikonal_loss_workspace_elements(const DeviceInfo& d) {
+    return eikonal_loss_workspace_elements(loss_params(d));
+}
+std::size_t eikonal_loss_workspace_elements(const LossParams& p) {
+    // The partial pairs of the weighted mean, then its weight sum (the number of points).
+    return masked_abs_mean_workspace_elements(p) + 1;
+}
+
+void eikonal_loss(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& sdf6,
+                  float h, long n, float alpha, bool accumulate) {
+    eikonal_loss(ctx, out, workspace, sdf6, h, n, alpha, accumulate, loss_params(ctx.device()));
+}
+
+void eikonal_loss(Context& ctx, const Tensor& out, const Tensor& workspace, const Tensor& sdf6,
+                  float h, long n, float alpha, bool accumulate, const LossParams& p) {
+    const char* op = "eikonal_loss";
+    check_params(p, ctx.device(), op);
+    const int pts = point_count(sdf6, n, 6, 6, op);
+    check_step(h, op);
+    check_alpha(alpha, op);
+    require_elements(out, 1, DType::f32, op, "out");
+    require_elements(workspace, eikonal_loss_workspace_elements(p), DType::f32, op, "workspace");
+    require_elements(sdf6, 6 * static_cast<std::size_t>(pts), DType::f32, op, "sdf6");
+    require_disjoint(out, workspace, op, "out", "workspace");
+    require_disjoint(out, sdf6, op, "out", "sdf6");
+    require_disjoint(workspace, sdf6, op, "workspace", "sdf6");
+    const auto local = static_cast<std::size_t>(p.local);
+    const auto [chunk, groups] = chunks(pts, p);
+    const auto defs = Defines().set("LS_LOCAL", p.local).list();
+    const std::size_t pairs = masked_abs_mean_workspace_elements(p); // then the count
+    const Tensor partials = workspace.prefix({static_cast<std::int64_t>(pairs)});
+    const Tensor point_total = workspace.slice(pairs, {1});
+    if (groups > 0)
+        ctx.launch(ctx.kernel("loss", "mean_partials", defs), Range(groups * local), Range(local),
+                   partials, sdf6, sdf6, kTermEikonal, inv_step(h), pts, static_cast<int>(chunk));
+    // The mean with weights 1: sum of the terms / number of points, 0 for no points.
+    ctx.launch(ctx.kernel("loss", "mean_finish", defs), Range(local), Range(local), out,
+               point_total, partials, static_cast<int>(groups), alpha, accumulate ? 1 : 0);
+}
+
+void eikonal_loss_backward(Context& ctx, const Tensor& d_sdf6, const Tensor& d_out,
+                           const Tensor& sdf6, float h, long n, float alpha) {
+    const char* op = "eikonal_loss_backward";
+    const int pts = point_count(sdf6, n, 6, 6, op);
+    check_step(h, op);
+    check_alpha(alpha, op);
+    require_elements(d_sdf6, 6 * static_cast<std::size_t>(pts), DType::f32, op, "d_sdf6");
+    require_elements(d_out, 1, DType::f32, op, "d_out");
+    require_elements(sdf6, 6 * static_cast<std::size_t>(pts), DType::f32, op, "sdf6");
+    // Every work-item reads d_out; each reads its own six samples before writing them.
+    require_disjoint(d_sdf6, d_out, op, "d_sdf6", "d_out");
+    require_same_or_disjoint(d_sdf6, sdf6, op, "d_sdf6", "sdf6");
+    if (pts == 0)
+        return;
+    const auto scale = static_cast<float>(static_cast<double>(alpha) / pts);
+    ctx.launch(ctx.kernel("loss", "eikonal_backward"), Range(static_cast<std::size_t>(pts)),
+               Range(elementwise_local_size(ctx.device())), d_sdf6, d_out, sdf6, inv_step(h), scale,
+               pts);
 }
 
 } // namespace gcray::ops

@@ -2,7 +2,9 @@
 // 0), the weighted mean |x| (no weights, a {0, 1} mask, positive weights, an all-zero mask, alpha
 // and accumulate) into a device scalar under the device, tree and tiny-chunk tunables, its
 // backward against the analytic gradient and central finite differences, views at odd offsets,
-// sentinels and bit-identical repeats.
+// sentinels and bit-identical repeats. The same for the eikonal loss by central differences: its
+// sample points, the loss of sample values (points with |g| = 0 included) and of analytic fields
+// sampled at those points, and its backward.
 #include "runtime/ops/loss.hpp"
 #include "tests/support/slice_pool.hpp"
 #include "tests/support/test_context.hpp"
@@ -181,12 +183,11 @@ TEST_P(MaskedMean, RepeatedRunsAreBitIdentical) {
     }
 }
 
-INSTANTIATE_TEST_SUITE_P(Tunables, MaskedMean, ::testing::Values(0, 1, 2),
-                         [](const ::testing::TestParamInfo<int>& i) {
-                             return std::string(i.param == 0   ? "DeviceDefaults"
-                                                : i.param == 1 ? "WorkGroupTrees"
-                                                               : "Tiny");
-                         });
+std::string tunables_name(const ::testing::TestParamInfo<int>& i) {
+    return i.param == 0 ? "DeviceDefaults" : i.param == 1 ? "WorkGroupTrees" : "Tiny";
+}
+
+INSTANTIATE_TEST_SUITE_P(Tunables, MaskedMean, ::testing::Values(0, 1, 2), tunables_name);
 
 // L = alpha * mean_w |x|: the device backward against central differences of the double forward.
 TEST(MaskedMeanBackward, MatchesFiniteDifferences) {
@@ -283,4 +284,274 @@ TEST(LossErrors, BadArgumentsAreRejected) {
                  InvalidArgument);
     EXPECT_NO_THROW(ops::masked_abs_mean(ctx, one, one2, ws, x, Tensor(), 0)); // n = 0 gives 0
     EXPECT_EQ(test::download(ctx, one)[0], 0.f);
+}
+
+namespace {
+
+// Six samples per point as F at x +- h e_k would give them: a base value b_i and a gradient g_i
+// with |g_i| in about [0, 2.2], sdf6[i, 2k] = b + h g_k, sdf6[i, 2k + 1] = b - h g_k. Every 11th
+// point has six equal samples (|g| = 0: the subgradient case).
+Floats eikonal_samples(std::size_t n, float h, unsigned seed) {
+    const Floats b = test::random_floats(n, seed, -1.f, 1.f);
+    const Floats g = test::random_floats(3 * n, seed + 1, -1.3f, 1.3f);
+    Floats s(6 * n);
+    for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t k = 0; k < 3; ++k) {
+            const float d = i % 11 == 3 ? 0.f : h * g[3 * i + k];
+            s[6 * i + 2 * k] = b[i] + d;
+            s[6 * i + 2 * k + 1] = b[i] - d;
+        }
+    return s;
+}
+
+// The eikonal loss alpha mean (|g| - 1)^2 of float samples in double, and its gradient for the
+// upstream gradient d_loss (0 at |g| = 0).
+struct EikonalRef {
+    double loss = 0;
+    std::vector<double> grad;
+};
+EikonalRef eikonal_ref(const std::vector<double>& s, double h, double alpha, double d_loss) {
+    const std::size_t n = s.size() / 6;
+    EikonalRef r;
+    r.grad.assign(s.size(), 0.0);
+    for (std::size_t i = 0; i < n; ++i) {
+        double g[3], len2 = 0;
+        for (std::size_t k = 0; k < 3; ++k) {
+            g[k] = (s[6 * i + 2 * k] - s[6 * i + 2 * k + 1]) / (2 * h);
+            len2 += g[k] * g[k];
+        }
+        const double len = std::sqrt(len2);
+        r.loss += (len - 1) * (len - 1);
+        for (std::size_t k = 0; k < 3 && len > 0; ++k) {
+            const double d =
+                alpha * d_loss / static_cast<double>(n) * 2 * (len - 1) * g[k] / len / (2 * h);
+            r.grad[6 * i + 2 * k] = d;
+            r.grad[6 * i + 2 * k + 1] = -d;
+        }
+    }
+    r.loss = n > 0 ? alpha * r.loss / static_cast<double>(n) : 0.0;
+    return r;
+}
+EikonalRef eikonal_ref(const Floats& s, double h, double alpha, double d_loss) {
+    return eikonal_ref(std::vector<double>(s.begin(), s.end()), h, alpha, d_loss);
+}
+
+Tensor eikonal_workspace(Context& ctx, const ops::LossParams& p) {
+    return ctx.tensor({static_cast<std::int64_t>(ops::eikonal_loss_workspace_elements(p))});
+}
+
+} // namespace
+
+class EikonalPoints : public ::testing::TestWithParam<std::size_t> {};
+
+TEST_P(EikonalPoints, MatchHost) {
+    Context& ctx = test::context();
+    const std::size_t n = GetParam();
+    const float h = 0.0125f;
+    const Floats x = test::random_floats(3 * n, 51, -1.f, 1.f);
+    Tensor tx = test::upload(ctx, x);
+    test::Guarded out = test::guarded(ctx, 18 * n);
+    test::upload_guarded(ctx, out, {});
+    ops::eikonal_points(ctx, out.view, tx, h);
+    std::vector<double> ref(18 * n);
+    Floats ref_f(18 * n);
+    for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t s = 0; s < 6; ++s)
+            for (std::size_t j = 0; j < 3; ++j) {
+                const double step = j == s / 2 ? (s % 2 ? -1.0 : 1.0) * h : 0.0;
+                ref[(6 * i + s) * 3 + j] = x[3 * i + j] + step;
+                ref_f[(6 * i + s) * 3 + j] = x[3 * i + j] + static_cast<float>(step);
+            }
+    const Floats got = test::download_guarded(ctx, out);
+    // A float sum rounds once: within half an ulp of the exact x +- h, and equal to the host's.
+    EXPECT_TRUE(test::close_logged("eikonal points n " + std::to_string(n), got, ref, 0, 6e-8));
+    EXPECT_TRUE(test::bit_identical(got, ref_f));
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, EikonalPoints, ::testing::Values(1, 7, 4099));
+
+class EikonalLoss : public ::testing::TestWithParam<int> {};
+
+TEST_P(EikonalLoss, ForwardAndBackwardMatchHost) {
+    Context& ctx = test::context();
+    const ops::LossParams p = config_params(GetParam());
+    const float h = 0.01f, alpha = 0.75f, start = 0.5f, d_loss = -1.25f;
+    for (const std::size_t n : {1, 7, 4097, 100003}) {
+        SCOPED_TRACE("n " + std::to_string(n));
+        const Floats s = eikonal_samples(n, h, 61);
+        Tensor ts = test::upload(ctx, s), td = test::upload(ctx, {d_loss});
+        test::Guarded out = test::guarded(ctx, 1), ds = test::guarded(ctx, 6 * n);
+        test::Guarded ws = test::guarded(ctx, ops::eikonal_loss_workspace_elements(p));
+        test::upload_guarded(ctx, out, {start});
+        test::upload_guarded(ctx, ws, {});
+        test::upload_guarded(ctx, ds, {});
+        ops::eikonal_loss(ctx, out.view, ws.view, ts, h, -1, alpha, true, p);
+        ops::eikonal_loss_backward(ctx, ds.view, td, ts, h, static_cast<long>(n), alpha);
+        const EikonalRef r = eikonal_ref(s, h, alpha, d_loss);
+        EXPECT_TRUE(test::close_logged("eikonal loss n " + std::to_string(n),
+                                       test::download_guarded(ctx, out), {start + r.loss}, 1e-7,
+                                       2e-6));
+        // Gradients are of size alpha |d_loss| / (n h): the absolute tolerance scales with it.
+        const double unit = alpha * std::fabs(d_loss) / (static_cast<double>(n) * h);
+        EXPECT_TRUE(test::close_logged("eikonal backward n " + std::to_string(n),
+                                       test::download_guarded(ctx, ds), r.grad, 2e-6 * unit, 1e-5));
+        test::download_guarded(ctx, ws); // sentinels after the workspace
+        ops::eikonal_loss(ctx, out.view, ws.view, ts, h, static_cast<long>(n), 1.f, false, p);
+        EXPECT_TRUE(test::close_logged("eikonal loss, alpha 1", test::download_guarded(ctx, out),
+                                       {r.loss / alpha}, 1e-7, 2e-6));
+    }
+}
+
+TEST_P(EikonalLoss, RepeatedRunsAreBitIdentical) {
+    Context& ctx = test::context();
+    const ops::LossParams p = config_params(GetParam());
+    const std::size_t n = 300007;
+    const float h = 0.005f;
+    const Floats s = eikonal_samples(n, h, 71);
+    Tensor ts = test::upload(ctx, s), ws = eikonal_workspace(ctx, p), d = test::upload(ctx, {0.5f});
+    Floats first;
+    for (int run = 0; run < 3; ++run) {
+        Tensor out = ctx.tensor({1}), ds = ctx.tensor({static_cast<std::int64_t>(6 * n)});
+        ops::eikonal_loss(ctx, out, ws, ts, h, -1, 1.f, false, p);
+        ops::eikonal_loss_backward(ctx, ds, d, ts, h);
+        Floats all = test::download(ctx, ds);
+        all.push_back(test::download(ctx, out)[0]);
+        if (run == 0)
+            first = all;
+        else
+            EXPECT_TRUE(test::bit_identical(first, all));
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(Tunables, EikonalLoss, ::testing::Values(0, 1, 2), tunables_name);
+
+// L = alpha * mean (|g| - 1)^2 as a function of the samples: the device backward against central
+// differences of the double loss (points with |g| = 0 excluded: the loss is not differentiable
+// there).
+TEST(EikonalLossBackward, MatchesFiniteDifferences) {
+    Context& ctx = test::context();
+    const std::size_t n = 23;
+    const float h = 0.02f, alpha = 1.5f, d_loss = 0.8f;
+    Floats s = eikonal_samples(n, h, 81);
+    for (std::size_t i = 3; i < n; i += 11) // give the |g| = 0 points a gradient of 0.7 along y
+        for (std::size_t k = 2; k < 4; ++k)
+            s[6 * i + k] += k == 2 ? 0.7f * h : -0.7f * h;
+    Tensor ts = test::upload(ctx, s), td = test::upload(ctx, {d_loss});
+    Tensor ds = ctx.tensor({static_cast<std::int64_t>(6 * n)});
+    ops::eikonal_loss_backward(ctx, ds, td, ts, h, -1, alpha);
+    std::vector<double> sd(s.begin(), s.end()), fd(s.size());
+    const double eps = 1e-5;
+    for (std::size_t i = 0; i < sd.size(); ++i) {
+        const double keep = sd[i];
+        sd[i] = keep + eps;
+        const double lp = eikonal_ref(sd, h, alpha, d_loss).loss;
+        sd[i] = keep - eps;
+        const double lm = eikonal_ref(sd, h, alpha, d_loss).loss;
+        sd[i] = keep;
+        fd[i] = d_loss * (lp - lm) / (2 * eps);
+    }
+    EXPECT_TRUE(test::close_logged("eikonal backward vs finite differences",
+                                   test::download(ctx, ds), fd, 1e-5, 1e-5));
+}
+
+// The whole path: sample points of eikonal_points(), an analytic field F = c (|x| - r) evaluated
+// at them on the host, and the loss: against the double loss of those samples, and against the
+// field's true (c - 1)^2 (|grad F| = c; the central differences of |x| err by O(h^2 / |x|^2)).
+TEST(EikonalLoss, OfAnalyticFieldsThroughSamplePoints) {
+    Context& ctx = test::context();
+    const std::size_t n = 2001;
+    const float h = 1e-3f;
+    auto norm = [](const float* v) {
+        return std::sqrt(static_cast<double>(v[0]) * v[0] + static_cast<double>(v[1]) * v[1] +
+                         static_cast<double>(v[2]) * v[2]);
+    };
+    Floats x = test::random_floats(3 * n, 91, -1.f, 1.f);
+    for (std::size_t i = 0; i < n; ++i) { // |x| >= 0.3: away from the kink of |x| at 0
+        const double len = norm(&x[3 * i]);
+        if (len < 0.3)
+            for (std::size_t j = 0; j < 3; ++j)
+                x[3 * i + j] = static_cast<float>(x[3 * i + j] * (0.3 + len) / len);
+    }
+    Tensor tx = test::upload(ctx, x), ws = eikonal_workspace(ctx, ops::loss_params(ctx.device()));
+    Tensor p6 = ctx.tensor({static_cast<std::int64_t>(n), 6, 3}), out = ctx.tensor({1});
+    ops::eikonal_points(ctx, p6, tx, h);
+    const Floats pts = test::download(ctx, p6);
+    for (const double c : {1.0, 2.0, 0.5}) {
+        Floats s(6 * n);
+        for (std::size_t e = 0; e < 6 * n; ++e)
+            s[e] = static_cast<float>(c * (norm(&pts[3 * e]) - 0.5));
+        ops::eikonal_loss(ctx, out, ws, test::upload(ctx, s), h);
+        const Floats got = test::download(ctx, out);
+        // The float rounding of the samples and points (about 5e-5 c in g per point, at random)
+        // dominates the central differences' O(h^2 / |x|^2).
+        EXPECT_TRUE(test::close_logged("eikonal loss of " + std::to_string(c) + " (|x| - 0.5)", got,
+                                       {eikonal_ref(s, h, 1.0, 1.0).loss}, 1e-7, 2e-6));
+        EXPECT_TRUE(test::close_logged("  vs (c - 1)^2", got, {(c - 1) * (c - 1)}, 2e-4, 0));
+    }
+}
+
+// Views at odd offsets of one shared buffer, bit for bit against tensors of their own, with the
+// backward also in place (d_sdf6 = sdf6).
+TEST(EikonalViews, OddOffsetsMatchOwnTensors) {
+    Context& ctx = test::context();
+    const std::size_t n = 1003;
+    const auto nn = static_cast<std::int64_t>(n);
+    const float h = 0.01f;
+    const Floats x = test::random_floats(3 * n, 101), s = eikonal_samples(n, h, 102);
+    const auto wsn = static_cast<std::int64_t>(ops::eikonal_loss_workspace_elements(ctx.device()));
+    test::SlicePool pool(ctx, 40 * n + 1000);
+    Tensor px = pool.place({nn, 3}, x, "points"), pp6 = pool.place({nn, 6, 3}, {}, "points6");
+    Tensor ps = pool.place({nn, 6}, s, "sdf6"), pin = pool.place({nn, 6}, s, "sdf6 in place");
+    Tensor pd = pool.place({1}, {0.5f}, "d_loss"), pws = pool.place({wsn}, {}, "workspace");
+    Tensor pout = pool.place({1}, {0.25f}, "loss"), pds = pool.place({nn, 6}, {}, "d_sdf6");
+    pool.upload();
+    Tensor tx = test::upload(ctx, x), ts = test::upload(ctx, s), td = test::upload(ctx, {0.5f});
+    Tensor tp6 = ctx.tensor({nn, 6, 3}), tws = ctx.tensor({wsn}), tout = test::upload(ctx, {0.25f});
+    Tensor tds = ctx.tensor({nn, 6});
+    ops::eikonal_points(ctx, pp6, px, h);
+    ops::eikonal_loss(ctx, pout, pws, ps, h, -1, 2.f, true);
+    ops::eikonal_loss_backward(ctx, pds, pd, ps, h, -1, 2.f);
+    ops::eikonal_loss_backward(ctx, pin, pd, pin, h, -1, 2.f);
+    ops::eikonal_points(ctx, tp6, tx, h);
+    ops::eikonal_loss(ctx, tout, tws, ts, h, -1, 2.f, true);
+    ops::eikonal_loss_backward(ctx, tds, td, ts, h, -1, 2.f);
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, pp6), test::download(ctx, tp6)));
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, pout), test::download(ctx, tout)));
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, pds), test::download(ctx, tds)));
+    EXPECT_TRUE(test::bit_identical(test::download(ctx, pin), test::download(ctx, tds)));
+    EXPECT_TRUE(pool.guards_intact());
+}
+
+TEST(EikonalErrors, BadArgumentsAreRejected) {
+    Context& ctx = test::context();
+    Tensor x = ctx.tensor({10, 3}), p6 = ctx.tensor({10, 6, 3}), s = ctx.tensor({10, 6});
+    Tensor ds = ctx.tensor({10, 6}), one = ctx.tensor({1}), d = test::upload(ctx, {1.f});
+    Tensor ws = eikonal_workspace(ctx, ops::loss_params(ctx.device()));
+    const float nan = std::numeric_limits<float>::quiet_NaN(),
+                inf = std::numeric_limits<float>::infinity();
+    EXPECT_THROW(ops::eikonal_points(ctx, p6, x, 0.f), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_points(ctx, p6, x, nan), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_points(ctx, p6.slice(0, {170}), x, 0.1f), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_points(ctx, p6, p6.slice(5, {30}), 0.1f), InvalidArgument); // overlap
+    EXPECT_THROW(ops::eikonal_loss(ctx, one, ws, s, -0.1f), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_loss(ctx, one, ws, s, 0.1f, 11), InvalidArgument); // sdf6 too small
+    EXPECT_THROW(ops::eikonal_loss(ctx, one, ws, s, 0.1f, -1, inf), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_loss(ctx, ws.slice(0, {1}), ws, s, 0.1f), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_loss(ctx, s.slice(7, {1}), ws, s, 0.1f), InvalidArgument);
+    const auto wsn = static_cast<std::int64_t>(ws.numel());
+    if (wsn > 1) {
+        EXPECT_THROW(ops::eikonal_loss(ctx, one, ws.prefix({wsn - 1}), s, 0.1f), InvalidArgument);
+    }
+    EXPECT_THROW(ops::eikonal_loss_backward(ctx, ds, ds.slice(3, {1}), s, 0.1f), InvalidArgument);
+    EXPECT_THROW(ops::eikonal_loss_backward(ctx, s.slice(1, {54}), d, s.slice(0, {54}), 0.1f, 9),
+                 InvalidArgument); // a shifted view of sdf6
+    EXPECT_THROW(ops::eikonal_loss_backward(ctx, ds, d, s, 0.f), InvalidArgument);
+    // n = 0: a loss of 0 (plus the old value with accumulate), no gradient to write.
+    Tensor acc = test::upload(ctx, {3.f});
+    EXPECT_NO_THROW(ops::eikonal_loss(ctx, one, ws, s, 0.1f, 0));
+    EXPECT_NO_THROW(ops::eikonal_loss(ctx, acc, ws, s, 0.1f, 0, 1.f, true));
+    EXPECT_NO_THROW(ops::eikonal_loss_backward(ctx, ds, d, s, 0.1f, 0));
+    EXPECT_NO_THROW(ops::eikonal_points(ctx, p6, x, 0.1f, 0));
+    EXPECT_EQ(test::download(ctx, one)[0], 0.f);
+    EXPECT_EQ(test::download(ctx, acc)[0], 3.f);
 }
