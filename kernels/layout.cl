@@ -1,6 +1,7 @@
 // Layout kernels of the model (DESIGN.md §5): images -> patch tokens and back (the adjoint, for
-// the backward), and the bilinear resampling of the triplane head's coarse token planes to the
-// lookup resolution, forward and adjoint. Pure gathers: every output element is written by one
+// the backward), the bilinear resampling of the triplane head's coarse token planes to the
+// lookup resolution, forward and adjoint, and the 3x3 unfolding (im2col) of the images for the
+// optional conv stem. Pure gathers: every output element is written by one
 // work-item that reads its inputs in a fixed order, so results are deterministic without atomics.
 // Work-items past the end of the problem (global sizes are rounded up) return early.
 
@@ -134,4 +135,26 @@ __kernel void plane_resample_adjoint(__global float* restrict d_src,
         acc += wy * row;
     }
     d_src[(size_t)t * C + c] = acc;
+}
+
+// ---------------------------------------------------------------------------------------------
+// 3x3 input unfolding (im2col) for the optional conv stem (docs/model.md Encoder step 0): stride
+// 1, zero padding 1. images [N, H, W, C] channel-last; cols [N * H * W, C * 9], row (n, y, x)
+// row-major, column (c, ky, kx) row-major: cols[(n H + y) W + x, c 9 + ky 3 + kx] =
+// images[n, y + ky - 1, x + kx - 1, c], 0 outside the image. Then a PyTorch Conv2d weight
+// [Cout, C, 3, 3], reshaped to [Cout, 9 C], multiplies cols as a Linear. Range (9 C, N H W): one
+// work-item per element of cols, a row of cols written contiguously.
+__kernel void im2col3x3(__global float* restrict cols, const uint cols_off, // [N H W, 9 C]
+                        __global const float* restrict images,
+                        const uint images_off, // [N, H, W, C]
+                        const int rows, const int H, const int W, const int C) {
+    cols += cols_off;
+    images += images_off;
+    const int col = get_global_id(0), row = get_global_id(1);
+    if (col >= 9 * C || row >= rows)
+        return;
+    const int c = col / 9, ky = (col % 9) / 3, kx = col % 3;
+    const int x = row % W + kx - 1, y = (row / W) % H + ky - 1, n = row / (W * H);
+    const bool inside = x >= 0 && x < W && y >= 0 && y < H;
+    cols[(size_t)row * 9 * C + col] = inside ? images[(((size_t)n * H + y) * W + x) * C + c] : 0.f;
 }

@@ -127,4 +127,27 @@ void plane_resample_adjoint(Context& ctx, const PlaneResampleDesc& d, const Tens
         row_local(ctx.device()), d_src, d_dst, K, d.src_res, d.dst_res, d.channels);
 }
 
+void im2col3x3(Context& ctx, const Im2colDesc& d, const Tensor& cols, const Tensor& images) {
+    const char* op = "im2col3x3";
+    if (d.batch < 0 || d.height < 0 || d.width < 0 || d.channels < 1)
+        throw InvalidArgument(std::string(op) +
+                              ": needs batch, height, width >= 0 and channels >= 1; got N " +
+                              str(d.batch) + ", H " + str(d.height) + ", W " + str(d.width) +
+                              ", C " + str(d.channels));
+    const long long rows = static_cast<long long>(d.batch) * d.height * d.width;
+    const long long n = rows * d.channels;
+    if (9 * n > INT_MAX)
+        throw InvalidArgument(std::string(op) + ": " + str(9 * n) +
+                              " elements exceed the 32-bit index range of the kernel");
+    require_elements(cols, 9 * static_cast<std::size_t>(n), DType::f32, op, "cols");
+    require_elements(images, static_cast<std::size_t>(n), DType::f32, op, "images");
+    require_disjoint(cols, images, op, "cols", "images");
+    if (rows == 0)
+        return;
+    ctx.launch(ctx.kernel("layout", "im2col3x3"),
+               Range(9 * static_cast<std::size_t>(d.channels), static_cast<std::size_t>(rows)),
+               row_local(ctx.device()), cols, images, static_cast<int>(rows), d.height, d.width,
+               d.channels);
+}
+
 } // namespace gcray::ops

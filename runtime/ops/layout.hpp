@@ -1,5 +1,6 @@
 // Layout ops of the model (kernels/layout.cl, DESIGN.md §5): images to patch tokens and back,
-// and the triplane head's coarse token planes resampled to the lookup resolution.
+// the triplane head's coarse token planes resampled to the lookup resolution, and the 3x3
+// unfolding (im2col) of the images for the optional conv stem.
 //
 // Token grid -> planes: the head's tokens [B, 3 * R^2, C] (plane-major, then row-major texels)
 // and the planes [B, 3, R, R, C] the triplane lookup reads (runtime/ops/triplane.hpp: per item
@@ -63,6 +64,27 @@ void plane_resample(Context& ctx, const PlaneResampleDesc& d,
 void plane_resample_adjoint(Context& ctx, const PlaneResampleDesc& d,
                             const Tensor& d_src, // [B, 3, Rs, Rs, C] assigned
                             const Tensor& d_dst  // [B, 3, Rd, Rd, C]
+);
+
+// Images [N, H, W, C] (channel-last) for the 3x3 convolution of the optional conv stem
+// (docs/model.md Encoder step 0: stride 1, zero padding 1).
+struct Im2colDesc {
+    int batch = 0;    // N >= 0
+    int height = 0;   // H >= 0
+    int width = 0;    // W >= 0
+    int channels = 3; // C >= 1
+};
+
+// cols[(n * H + y) * W + x, c * 9 + ky * 3 + kx] = images[n, y + ky - 1, x + kx - 1, c], 0 where
+// that falls outside the image: rows (n, y, x) row-major, inside a row (c, ky, kx) row-major, so a
+// PyTorch Conv2d(C, Cout, 3, padding=1) weight [Cout, C, 3, 3] reshaped to [Cout, 9 C] is a Linear
+// on cols (gemm with trans_b, bias epilogue) whose output [N * H * W, Cout] is the convolved
+// images [N, H, W, Cout], channel-last. No backward: the stem is the first layer and the images
+// take no gradient (the stem weight's gradient is cols^T d_out, a plain GEMM). cols must not
+// overlap images.
+void im2col3x3(Context& ctx, const Im2colDesc& d,
+               const Tensor& cols,  // [N * H * W, 9 * C]
+               const Tensor& images // [N, H, W, C]
 );
 
 } // namespace gcray::ops

@@ -1,7 +1,10 @@
 // Layout ops against double-precision host references: patchify / unpatchify (exact, inverse and
 // adjoint of each other) on odd image and patch sizes, and the aligned-corner bilinear plane
 // resampling up, down and at equal size with its adjoint (host transpose, dot-product identity,
-// central finite differences), views at odd offsets, sentinels and bit-identical repeats.
+// central finite differences), views at odd offsets, sentinels and bit-identical repeats; the
+// 3x3 unfolding (im2col) of the conv stem, exact against the index formula and, through a GEMM,
+// against a direct convolution in double.
+#include "runtime/ops/gemm.hpp"
 #include "runtime/ops/layout.hpp"
 #include "tests/support/slice_pool.hpp"
 #include "tests/support/test_context.hpp"
@@ -267,4 +270,143 @@ TEST(LayoutErrors, BadArgumentsAreRejected) {
     EXPECT_THROW(ops::plane_resample(ctx, {1, 4, 8, 2}, small, b), InvalidArgument);
     EXPECT_THROW(ops::plane_resample_adjoint(ctx, {1, 4, 8, 2}, a, a), InvalidArgument);
     EXPECT_NO_THROW(ops::plane_resample(ctx, {0, 4, 8, 2}, a, b)); // an empty batch does nothing
+}
+
+namespace {
+
+std::size_t image_numel(const ops::Im2colDesc& d) {
+    return static_cast<std::size_t>(d.batch) * d.height * d.width * d.channels;
+}
+
+std::string name(const ops::Im2colDesc& d) {
+    return "N " + std::to_string(d.batch) + ", H " + std::to_string(d.height) + ", W " +
+           std::to_string(d.width) + ", C " + std::to_string(d.channels);
+}
+
+// images[n, y, x, c] in double, 0 outside the image.
+double pixel(const ops::Im2colDesc& d, const Floats& img, int n, int y, int x, int c) {
+    if (y < 0 || y >= d.height || x < 0 || x >= d.width)
+        return 0.0;
+    return img[((static_cast<std::size_t>(n) * d.height + y) * d.width + x) * d.channels + c];
+}
+
+// The documented formula: cols[(n H + y) W + x, c 9 + ky 3 + kx] = images[n, y+ky-1, x+kx-1, c].
+std::vector<double> im2col_ref(const ops::Im2colDesc& d, const Floats& img) {
+    const int C = d.channels;
+    std::vector<double> cols(9 * image_numel(d));
+    for (int n = 0; n < d.batch; ++n)
+        for (int y = 0; y < d.height; ++y)
+            for (int x = 0; x < d.width; ++x)
+                for (int c = 0; c < C; ++c)
+                    for (int ky = 0; ky < 3; ++ky)
+                        for (int kx = 0; kx < 3; ++kx) {
+                            const std::size_t row =
+                                (static_cast<std::size_t>(n) * d.height + y) * d.width + x;
+                            cols[row * 9 * C + c * 9 + ky * 3 + kx] =
+                                pixel(d, img, n, y + ky - 1, x + kx - 1, c);
+                        }
+    return cols;
+}
+
+} // namespace
+
+class Im2col : public ::testing::TestWithParam<ops::Im2colDesc> {};
+
+TEST_P(Im2col, MatchesHost) {
+    Context& ctx = test::context();
+    const ops::Im2colDesc d = GetParam();
+    SCOPED_TRACE(name(d));
+    const Floats img = test::random_floats(image_numel(d), 11);
+    Tensor ti = test::upload(ctx, img);
+    test::Guarded cols = test::guarded(ctx, 9 * image_numel(d));
+    test::upload_guarded(ctx, cols, {});
+    ops::im2col3x3(ctx, d, cols.view, ti);
+    EXPECT_TRUE(test::close_logged("im2col3x3 " + name(d), test::download_guarded(ctx, cols),
+                                   im2col_ref(d, img), 0, 0));
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, Im2col,
+                         ::testing::Values(ops::Im2colDesc{2, 7, 5, 3}, ops::Im2colDesc{1, 1, 1, 1},
+                                           ops::Im2colDesc{3, 13, 17, 5},
+                                           ops::Im2colDesc{1, 2, 9, 3}, ops::Im2colDesc{1, 6, 1, 2},
+                                           ops::Im2colDesc{2, 33, 31, 3}));
+
+// The conv stem as im2col + GEMM (weight [Cout, C, 3, 3] as [Cout, 9 C], trans_b, bias
+// epilogue) against a direct 3x3 convolution with zero padding in double.
+TEST(Im2col, ConvolutionThroughGemmMatchesDirect) {
+    Context& ctx = test::context();
+    for (const auto& [d, cout] :
+         {std::pair{ops::Im2colDesc{2, 13, 11, 3}, 17}, std::pair{ops::Im2colDesc{1, 9, 7, 5}, 4},
+          std::pair{ops::Im2colDesc{1, 32, 32, 3}, 13}}) {
+        SCOPED_TRACE(name(d) + ", Cout " + std::to_string(cout));
+        const int C = d.channels, rows = d.batch * d.height * d.width;
+        const Floats img = test::random_floats(image_numel(d), 12);
+        const Floats w = test::random_floats(static_cast<std::size_t>(cout) * C * 9, 13);
+        const Floats bias = test::random_floats(static_cast<std::size_t>(cout), 14);
+        Tensor ti = test::upload(ctx, img), tw = test::upload(ctx, w), tb = test::upload(ctx, bias);
+        Tensor cols = ctx.tensor({rows, 9 * C}), out = ctx.tensor({rows, cout});
+        ops::im2col3x3(ctx, d, cols, ti);
+        ops::GemmDesc g;
+        g.M = rows;
+        g.N = cout;
+        g.K = 9 * C;
+        g.trans_b = true; // B = the weight [Cout, 9 C]
+        g.epilogue = ops::GemmEpilogue::bias;
+        ops::gemm(ctx, g, out, nullptr, nullptr, cols, tw, &tb);
+        std::vector<double> ref(static_cast<std::size_t>(rows) * cout);
+        for (int n = 0; n < d.batch; ++n)
+            for (int y = 0; y < d.height; ++y)
+                for (int x = 0; x < d.width; ++x)
+                    for (int o = 0; o < cout; ++o) {
+                        double acc = bias[static_cast<std::size_t>(o)];
+                        for (int c = 0; c < C; ++c)
+                            for (int ky = 0; ky < 3; ++ky)
+                                for (int kx = 0; kx < 3; ++kx)
+                                    acc += w[((static_cast<std::size_t>(o) * C + c) * 3 + ky) * 3 +
+                                             kx] *
+                                           pixel(d, img, n, y + ky - 1, x + kx - 1, c);
+                        ref[((static_cast<std::size_t>(n) * d.height + y) * d.width + x) * cout +
+                            o] = acc;
+                    }
+        // Sums of 9 C + 1 products of magnitude < 1.
+        EXPECT_TRUE(test::close_logged("conv via im2col + gemm, " + name(d),
+                                       test::download(ctx, out), ref, 1e-5, 1e-5));
+    }
+}
+
+// Views at odd offsets of one shared buffer, bit for bit against tensors of their own, twice.
+TEST(Im2colViews, OddOffsetsMatchOwnTensorsAndRepeat) {
+    Context& ctx = test::context();
+    const ops::Im2colDesc d{2, 11, 7, 3};
+    const auto in = static_cast<std::int64_t>(image_numel(d));
+    const Floats img = test::random_floats(image_numel(d), 15);
+    test::SlicePool pool(ctx, static_cast<std::size_t>(11 * in + 100));
+    Tensor pimg = pool.place({in}, img, "images"), pcols = pool.place({9 * in}, {}, "cols");
+    pool.upload();
+    Tensor timg = test::upload(ctx, img), tcols = ctx.tensor({9 * in});
+    Floats first;
+    for (int run = 0; run < 2; ++run) {
+        ops::im2col3x3(ctx, d, pcols, pimg);
+        ops::im2col3x3(ctx, d, tcols, timg);
+        const Floats got = test::download(ctx, pcols);
+        EXPECT_TRUE(test::bit_identical(got, test::download(ctx, tcols)));
+        if (run == 0)
+            first = got;
+        else
+            EXPECT_TRUE(test::bit_identical(first, got));
+    }
+    EXPECT_TRUE(pool.guards_intact());
+}
+
+TEST(Im2colErrors, BadArgumentsAreRejected) {
+    Context& ctx = test::context();
+    const ops::Im2colDesc d{1, 5, 4, 3};
+    Tensor img = ctx.tensor({60}), cols = ctx.tensor({540}), small = ctx.tensor({539});
+    EXPECT_THROW(ops::im2col3x3(ctx, {1, 5, 4, 0}, cols, img), InvalidArgument);
+    EXPECT_THROW(ops::im2col3x3(ctx, {-1, 5, 4, 3}, cols, img), InvalidArgument);
+    EXPECT_THROW(ops::im2col3x3(ctx, d, small, img), InvalidArgument);
+    EXPECT_THROW(ops::im2col3x3(ctx, d, cols, img.prefix({59})), InvalidArgument);
+    EXPECT_THROW(ops::im2col3x3(ctx, d, cols, cols.slice(100, {60})), InvalidArgument); // overlap
+    EXPECT_THROW(ops::im2col3x3(ctx, {1000, 1000, 1000, 3}, cols, img), InvalidArgument);
+    EXPECT_NO_THROW(ops::im2col3x3(ctx, {0, 5, 4, 3}, cols, img)); // an empty batch does nothing
 }
