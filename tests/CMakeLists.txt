@@ -64,6 +64,28 @@ if(TARGET gcray_io)
   endforeach()
 endif()
 
+# The network against the independent PyTorch reference (tests/reference/): gcray dumps a case,
+# check_model.py recomputes it in float64 and compares every intermediate, loss and gradient.
+if(TARGET gcray_io)
+  add_executable(reference_dump reference/dump_case.cpp)
+  target_link_libraries(reference_dump PRIVATE gcray_io gcray_warnings)
+  # tiny: eik_step as configs/tiny.toml; default: eik_step 0.05 instead of 0.01, because L_eik's
+  # central differences divide f32 rounding of F by 2h (at h = 0.01 a correct f32 model differs
+  # from the float64 reference by ~1.5e-4 in some gradients; at 0.05 by ~1e-5).
+  function(gcray_reference_case name config)
+    add_test(NAME reference.${name}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reference/run_check.sh
+                     $<TARGET_FILE:reference_dump> ${PROJECT_SOURCE_DIR}/configs/${config}
+                     ${CMAKE_CURRENT_BINARY_DIR}/reference-${name} ${ARGN})
+    set_tests_properties(reference.${name} PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}"
+                         TIMEOUT 600 SKIP_RETURN_CODE 77)
+  endfunction()
+  gcray_reference_case(tiny_x0 tiny.toml --scenes 2 --views 3)
+  gcray_reference_case(tiny_eps tiny.toml --scenes 2 --views 2 --prediction eps --seed 4)
+  gcray_reference_case(default default.toml --scenes 2 --views 3 --sdf-points 64 --eik-points 32
+                       --eik-step 0.05)
+endif()
+
 # The command-line tool's exit codes and messages (not part of the kernels-only build).
 if(TARGET gcray)
   add_test(NAME cli.exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/exit_codes.sh

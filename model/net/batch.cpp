@@ -58,7 +58,10 @@ HostBatch synthetic_batch(const ModelConfig& c, const BatchSize& s, std::uint64_
     for (std::size_t r = 0; r < rows; ++r) {
         double v[3], p[3];
         double n2 = 0;
-        for (double& x : v) n2 += (x = normal(rng)) * x;
+        for (double& x : v) {
+            x = normal(rng);
+            n2 += x * x;
+        }
         for (double& x : v) x /= std::sqrt(n2);
         for (double& x : p) x = rng.uniform(-1, 1);
         const double m[3] = {p[1] * v[2] - p[2] * v[1], p[2] * v[0] - p[0] * v[2],

@@ -156,14 +156,51 @@ Tensor GCRayNet::r0_hat(const BatchSize& s) const {
     return config_.denoiser.prediction == "x0" ? output(s) : store_.act(r0_hat_, {s.B, M, 7});
 }
 
+void GCRayNet::encode(Context& ctx, const BatchSize& s) {
+    check(s);
+    const Tensor F = encoder_->forward(ctx, inputs(s).images, s.B, s.N);
+    head_->forward(ctx, F, s.B, s.N * tokens_per_view());
+}
+
+Tensor GCRayNet::rays_t(const BatchSize& s) const {
+    return store_.act(rays_t_, {s.B * s.N * tokens_per_view(), 7});
+}
+
+Tensor GCRayNet::denoise(Context& ctx, const BatchSize& s) {
+    check(s);
+    const BatchTensors in = inputs(s);
+    const int B = s.B, M = s.N * tokens_per_view(), rows = B * M, T = schedule_.steps;
+    const Tensor P = planes(s), R = rays_t(s);
+    // The SDF conditioning at the noisy rays' endpoints.
+    DenoiserInputs din{R, image_features(s).reshaped({rows, config_.encoder.width}),
+                       store_.act(zeros_sdf_, {rows, 1}), store_.act(zeros_feat_, {rows, cf_}),
+                       in.t};
+    if (config_.denoiser.sdf_condition) {
+        const Tensor ends = store_.act(ends_t_, {B, M, 3});
+        ops::ray_endpoints(ctx, ends, R, rows);
+        q_cond_->forward(ctx, ends, P, B, M);
+        din.cond_sdf = q_cond_->sdf(B, M).reshaped({rows, 1});
+        din.cond_feat = q_cond_->features(B, M).reshaped({rows, cf_});
+    }
+    const Tensor out = denoiser_->forward(ctx, din, B, s.N);
+    if (config_.denoiser.prediction != "eps") return out;
+    // R̂_0 = (R_t - sqrt(1 - abar) eps-hat) / sqrt(abar), per scene.
+    const Tensor ia = store_.act(coef_inv_, {B}), e2x = store_.act(coef_e2x_, {B});
+    ops::gather_rows(ctx, ia, in.t, store_.act(inv_sqrt_abar_, {T}), B, T, 1);
+    ops::gather_rows(ctx, e2x, in.t, store_.act(eps_to_x0_, {T}), B, T, 1);
+    const Tensor r0 = store_.act(r0_hat_, {rows, 7});
+    ops::axpby_rows(ctx, r0, ia, R, e2x, out, B, M * 7);
+    return r0;
+}
+
 void GCRayNet::forward(Context& ctx, const BatchSize& s) {
     check(s);
     const BatchTensors in = inputs(s);
     const int B = s.B, M = s.N * tokens_per_view(), rows = B * M, T = schedule_.steps;
     const Tensor L = losses();
 
-    const Tensor F = encoder_->forward(ctx, in.images, B, s.N);
-    const Tensor P = head_->forward(ctx, F, B, M);
+    encode(ctx, s);
+    const Tensor P = planes(s);
 
     // L_sdf = mean |F(x) - s(x)|.
     const Tensor sdf = q_sdf_->forward(ctx, in.sdf_points, P, B, s.Q);
@@ -185,32 +222,13 @@ void GCRayNet::forward(Context& ctx, const BatchSize& s) {
     const Tensor a = store_.act(coef_a_, {B}), sd = store_.act(coef_s_, {B});
     ops::gather_rows(ctx, a, in.t, store_.act(sqrt_abar_, {T}), B, T, 1);
     ops::gather_rows(ctx, sd, in.t, store_.act(sqrt_1m_abar_, {T}), B, T, 1);
-    const Tensor rays_t = store_.act(rays_t_, {rows, 7});
-    ops::axpby_rows(ctx, rays_t, a, in.rays, sd, in.noise, B, M * 7);
+    ops::axpby_rows(ctx, rays_t(s), a, in.rays, sd, in.noise, B, M * 7);
 
-    // The SDF conditioning at the noisy rays' endpoints.
-    DenoiserInputs din{rays_t, F.reshaped({rows, config_.encoder.width}),
-                       store_.act(zeros_sdf_, {rows, 1}), store_.act(zeros_feat_, {rows, cf_}),
-                       in.t};
-    if (config_.denoiser.sdf_condition) {
-        const Tensor ends = store_.act(ends_t_, {B, M, 3});
-        ops::ray_endpoints(ctx, ends, rays_t, rows);
-        q_cond_->forward(ctx, ends, P, B, M);
-        din.cond_sdf = q_cond_->sdf(B, M).reshaped({rows, 1});
-        din.cond_feat = q_cond_->features(B, M).reshaped({rows, cf_});
-    }
-    const Tensor out = denoiser_->forward(ctx, din, B, s.N);
+    const Tensor r0 = denoise(ctx, s);
+    const Tensor out = denoiser_->output(rows);
 
-    // R̂_0 and L_diff.
-    Tensor r0 = out;
+    // L_diff.
     const bool eps = config_.denoiser.prediction == "eps";
-    if (eps) {
-        const Tensor ia = store_.act(coef_inv_, {B}), e2x = store_.act(coef_e2x_, {B});
-        ops::gather_rows(ctx, ia, in.t, store_.act(inv_sqrt_abar_, {T}), B, T, 1);
-        ops::gather_rows(ctx, e2x, in.t, store_.act(eps_to_x0_, {T}), B, T, 1);
-        r0 = store_.act(r0_hat_, {rows, 7});
-        ops::axpby_rows(ctx, r0, ia, rays_t, e2x, out, B, M * 7);
-    }
     const Tensor diff = store_.act(diff_, {rows, 7});
     ops::axpby(ctx, diff, 1.f, out, -1.f, eps ? in.noise : in.rays);
     ops::sum_squares(ctx, L.slice(kLossDiff, {1}),

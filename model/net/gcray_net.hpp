@@ -62,6 +62,13 @@ class GCRayNet {
     // The losses [kLossCount] of the last forward, on the device.
     Tensor losses() const;
 
+    // Inference pieces: encode() runs the encoder and triplane head on inputs(s).images; denoise()
+    // runs the conditioning and the denoiser on rays_t(s) at the timesteps inputs(s).t and returns
+    // R̂_0 [B M, 7] (a view of the network's slots, valid until the next call).
+    void encode(Context& ctx, const BatchSize& s);
+    Tensor rays_t(const BatchSize& s) const;
+    Tensor denoise(Context& ctx, const BatchSize& s);
+
     // Forward pass and losses for the batch in inputs(s).
     void forward(Context& ctx, const BatchSize& s);
     // Gradients of losses()[kLossTotal] into the store's gradient arena (accumulated: zero them
