@@ -55,6 +55,43 @@ if(TARGET gcray_io)
     gcray_add_test(io_${stem} ${src})
     target_link_libraries(io_${stem} PRIVATE gcray_io)
   endforeach()
+
+  # safetensors against PyTorch: C++ writes, tests/reference/safetensors_io.py reads the files
+  # with numpy + torch and checks every value, then writes one that C++ reads and checks. It
+  # needs a python3 that imports torch and numpy (Debian: python3-torch python3-numpy); the one
+  # on PATH may not (pyenv), so the first of PATH's and /usr/bin's that does is kept in
+  # GCRAY_PYTHON. Without one the test reports itself skipped, saying why.
+  if(NOT GCRAY_PYTHON)
+    find_program(GCRAY_PYTHON3_ON_PATH python3)
+    set(_gcray_python "")
+    foreach(candidate IN ITEMS ${GCRAY_PYTHON3_ON_PATH} /usr/bin/python3)
+      if(NOT _gcray_python AND EXISTS ${candidate})
+        execute_process(COMMAND ${candidate} -c "import numpy, torch" RESULT_VARIABLE _rc
+                        OUTPUT_QUIET ERROR_QUIET TIMEOUT 120)
+        if(_rc EQUAL 0)
+          set(_gcray_python ${candidate})
+        endif()
+      endif()
+    endforeach()
+    if(_gcray_python)
+      set(GCRAY_PYTHON ${_gcray_python} CACHE FILEPATH "python3 with numpy and torch (tests/reference)")
+    endif()
+  endif()
+  if(GCRAY_PYTHON)
+    set(_gcray_python ${GCRAY_PYTHON})
+  elseif(GCRAY_PYTHON3_ON_PATH)
+    set(_gcray_python ${GCRAY_PYTHON3_ON_PATH}) # it exits 77 (skipped), saying what is missing
+  endif()
+  if(_gcray_python)
+    add_test(NAME io.safetensors_pytorch
+             COMMAND ${_gcray_python} ${CMAKE_CURRENT_SOURCE_DIR}/reference/safetensors_io.py
+                     interop $<TARGET_FILE:io_test_safetensors>)
+  else()
+    add_test(NAME io.safetensors_pytorch
+             COMMAND sh -c "echo 'SKIP: no python3 (install python3-numpy python3-torch)'; exit 77")
+  endif()
+  set_tests_properties(io.safetensors_pytorch PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                                                         ENVIRONMENT "${GCRAY_TEST_ENV}")
 endif()
 
 # The command-line tool's exit codes and messages (not part of the kernels-only build).
