@@ -8,8 +8,9 @@ set -euo pipefail
 core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
       libgtest-dev oclgrind)
 icd=(pocl-opencl-icd)
+# python3-torch, python3-numpy: only for the PyTorch reference checks in tests/reference/.
 full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap
-      libcgal-dev)
+      libcgal-dev libtomlplusplus-dev python3-torch python3-numpy)
 
 want=("${core[@]}")
 # On a machine that already has a vendor ICD (e.g. a GPU node) PoCL is still useful as the

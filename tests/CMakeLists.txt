@@ -37,6 +37,8 @@ if(TARGET gcray_model)
     gcray_add_test(model_${stem} ${src})
     target_link_libraries(model_${stem} PRIVATE gcray_model)
   endforeach()
+  # The config tests load the shipped configs/*.toml.
+  target_compile_definitions(model_test_config PRIVATE GCRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   # The BVH bound tests again on the plain-array lanes that targets without SSE2 compile.
   add_executable(model_test_bvh_bounds_portable model/test_bvh_bounds.cpp)
   target_compile_definitions(model_test_bvh_bounds_portable PRIVATE GCRAY_F4_PORTABLE)
