@@ -44,6 +44,8 @@ if(TARGET gcray_model)
     gcray_add_test(nn_${stem} ${src} nn/fd_check.cpp)
     target_link_libraries(nn_${stem} PRIVATE gcray_model)
   endforeach()
+  # The config tests load the shipped configs/*.toml.
+  target_compile_definitions(model_test_config PRIVATE GCRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   # The BVH bound tests again on the plain-array lanes that targets without SSE2 compile.
   add_executable(model_test_bvh_bounds_portable model/test_bvh_bounds.cpp)
   target_compile_definitions(model_test_bvh_bounds_portable PRIVATE GCRAY_F4_PORTABLE)
@@ -62,6 +64,43 @@ if(TARGET gcray_io)
     gcray_add_test(io_${stem} ${src})
     target_link_libraries(io_${stem} PRIVATE gcray_io)
   endforeach()
+
+  # safetensors against PyTorch: C++ writes, tests/reference/safetensors_io.py reads the files
+  # with numpy + torch and checks every value, then writes one that C++ reads and checks. It
+  # needs a python3 that imports torch and numpy (Debian: python3-torch python3-numpy); the one
+  # on PATH may not (pyenv), so the first of PATH's and /usr/bin's that does is kept in
+  # GCRAY_PYTHON. Without one the test reports itself skipped, saying why.
+  if(NOT GCRAY_PYTHON)
+    find_program(GCRAY_PYTHON3_ON_PATH python3)
+    set(_gcray_python "")
+    foreach(candidate IN ITEMS ${GCRAY_PYTHON3_ON_PATH} /usr/bin/python3)
+      if(NOT _gcray_python AND EXISTS ${candidate})
+        execute_process(COMMAND ${candidate} -c "import numpy, torch" RESULT_VARIABLE _rc
+                        OUTPUT_QUIET ERROR_QUIET TIMEOUT 120)
+        if(_rc EQUAL 0)
+          set(_gcray_python ${candidate})
+        endif()
+      endif()
+    endforeach()
+    if(_gcray_python)
+      set(GCRAY_PYTHON ${_gcray_python} CACHE FILEPATH "python3 with numpy and torch (tests/reference)")
+    endif()
+  endif()
+  if(GCRAY_PYTHON)
+    set(_gcray_python ${GCRAY_PYTHON})
+  elseif(GCRAY_PYTHON3_ON_PATH)
+    set(_gcray_python ${GCRAY_PYTHON3_ON_PATH}) # it exits 77 (skipped), saying what is missing
+  endif()
+  if(_gcray_python)
+    add_test(NAME io.safetensors_pytorch
+             COMMAND ${_gcray_python} ${CMAKE_CURRENT_SOURCE_DIR}/reference/safetensors_io.py
+                     interop $<TARGET_FILE:io_test_safetensors>)
+  else()
+    add_test(NAME io.safetensors_pytorch
+             COMMAND sh -c "echo 'SKIP: no python3 (install python3-numpy python3-torch)'; exit 77")
+  endif()
+  set_tests_properties(io.safetensors_pytorch PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+                                                         ENVIRONMENT "${GCRAY_TEST_ENV}")
 endif()
 
 # The network against the independent PyTorch reference (tests/reference/): gcray dumps a case,
@@ -77,7 +116,8 @@ if(TARGET gcray_io)
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reference/run_check.sh
                      $<TARGET_FILE:reference_dump> ${PROJECT_SOURCE_DIR}/configs/${config}
                      ${CMAKE_CURRENT_BINARY_DIR}/reference-${name} ${ARGN})
-    set_tests_properties(reference.${name} PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}"
+    set_tests_properties(reference.${name} PROPERTIES
+                         ENVIRONMENT "${GCRAY_TEST_ENV};GCRAY_PYTHON=${_gcray_python}"
                          TIMEOUT 600 SKIP_RETURN_CODE 77)
   endfunction()
   gcray_reference_case(tiny_x0 tiny.toml --scenes 2 --views 3)
