@@ -63,7 +63,8 @@ void write_checkpoint_tensors(Context& ctx, const nn::Store& store, const Tensor
 
 std::vector<SafeTensorOut> safetensor_records(const std::vector<HostTensor>& tensors) {
     std::vector<SafeTensorOut> out;
-    for (const HostTensor& t : tensors) out.push_back({t.name, "F32", t.shape, t.values.data()});
+    for (const HostTensor& t : tensors)
+        out.push_back({t.name, "F32", t.shape, t.values.data()});
     return out;
 }
 
@@ -100,8 +101,9 @@ void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path) {
         saved.denoiser.sdf_condition != net.config().denoiser.sdf_condition ||
         saved.sdf.reduce != net.config().sdf.reduce || saved.sdf.beta != net.config().sdf.beta ||
         saved.triplane.bound != net.config().triplane.bound)
-        throw InvalidArgument(path + ": the checkpoint's config (prediction, SDF conditioning, "
-                                     "SDF reduce/beta or triplane bound) differs from the network's");
+        throw InvalidArgument(path +
+                              ": the checkpoint's config (prediction, SDF conditioning, "
+                              "SDF reduce/beta or triplane bound) differs from the network's");
     std::vector<HostTensor> tensors;
     for (const nn::CheckpointEntry& e : net.store().checkpoint_entries())
         tensors.push_back({e.name, e.shape, file.read_f32(e.name)});

@@ -32,8 +32,8 @@ void write_checkpoint_tensors(Context& ctx, const nn::Store& store, const Tensor
 std::vector<SafeTensorOut> safetensor_records(const std::vector<HostTensor>& tensors);
 
 // Writes the network's weights atomically (f16: stored as half precision, e.g. shipped weights).
-void save_weights(Context& ctx, const net::GCRayNet& net, const std::string& path,
-                  bool f16 = false, std::map<std::string, std::string> metadata = {});
+void save_weights(Context& ctx, const net::GCRayNet& net, const std::string& path, bool f16 = false,
+                  std::map<std::string, std::string> metadata = {});
 // The config a checkpoint was written with (to build the network that loads it).
 net::ModelConfig checkpoint_config(const std::string& path);
 // Loads weights into the network: every tensor must be present with the network's shape (F32 or

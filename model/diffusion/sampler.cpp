@@ -15,8 +15,8 @@ std::vector<int> sampler_timesteps(int T, const SamplerOptions& o) {
     const int n = o.kind == SamplerKind::ddpm || o.steps <= 0 ? T : std::min(o.steps, T);
     for (int i = 0; i < n; ++i) // evenly spaced from T-1 down to 0, both ends included
         ts.push_back(n == 1 ? 0
-                            : static_cast<int>(std::lround((T - 1) * (1.0 - static_cast<double>(i) /
-                                                                               (n - 1)))));
+                            : static_cast<int>(
+                                  std::lround((T - 1) * (1.0 - static_cast<double>(i) / (n - 1)))));
     return ts;
 }
 
@@ -33,7 +33,8 @@ float NormalRng::next() {
 }
 
 void NormalRng::fill(std::vector<float>& out) {
-    for (float& x : out) x = next();
+    for (float& x : out)
+        x = next();
 }
 
 std::vector<float> sample_rays(Context& ctx, net::GCRayNet& net, const net::BatchSize& s,

@@ -8,7 +8,8 @@
 namespace gcray::diffusion {
 
 Schedule linear_schedule(const net::DiffusionConfig& c) {
-    if (c.steps < 2) throw InvalidArgument("diffusion: steps must be >= 2");
+    if (c.steps < 2)
+        throw InvalidArgument("diffusion: steps must be >= 2");
     Schedule s;
     s.steps = c.steps;
     const double b0 = c.beta_start, b1 = c.beta_end;
@@ -40,9 +41,11 @@ double Schedule::posterior_var(int t) const {
 
 namespace {
 
-template <class F> std::vector<float> table(const Schedule& s, F f) {
+template <class F>
+std::vector<float> table(const Schedule& s, F f) {
     std::vector<float> out;
-    for (double a : s.abar) out.push_back(static_cast<float>(f(a)));
+    for (double a : s.abar)
+        out.push_back(static_cast<float>(f(a)));
     return out;
 }
 

@@ -21,10 +21,10 @@ struct Schedule {
     double posterior_var(int t) const;
 
     // [T] f32 tables for the device, from the double values.
-    std::vector<float> sqrt_abar() const;            // sqrt(abar_t)
-    std::vector<float> sqrt_one_minus_abar() const;  // sqrt(1 - abar_t)
-    std::vector<float> inv_sqrt_abar() const;        // 1 / sqrt(abar_t)
-    std::vector<float> eps_to_x0() const;            // -sqrt(1 - abar_t) / sqrt(abar_t)
+    std::vector<float> sqrt_abar() const;           // sqrt(abar_t)
+    std::vector<float> sqrt_one_minus_abar() const; // sqrt(1 - abar_t)
+    std::vector<float> inv_sqrt_abar() const;       // 1 / sqrt(abar_t)
+    std::vector<float> eps_to_x0() const;           // -sqrt(1 - abar_t) / sqrt(abar_t)
 };
 
 // beta_t = beta_start + (beta_end - beta_start) t / (T - 1), t = 0..T-1 (the config's f32 values

@@ -26,7 +26,8 @@ double normal(scenes::SplitMix64& rng) {
 
 void check_batch(const HostBatch& b, const ModelConfig& c) {
     const BatchSize& s = b.size;
-    const std::size_t L = static_cast<std::size_t>(c.image_size / c.patch) * (c.image_size / c.patch);
+    const std::size_t L =
+        static_cast<std::size_t>(c.image_size / c.patch) * (c.image_size / c.patch);
     const std::size_t rows = static_cast<std::size_t>(s.B) * s.N * L;
     expect(b.images.size(), static_cast<std::size_t>(s.B) * s.N * c.image_size * c.image_size * 3,
            "images");
@@ -47,11 +48,13 @@ HostBatch synthetic_batch(const ModelConfig& c, const BatchSize& s, std::uint64_
     scenes::SplitMix64 rng(seed);
     HostBatch b;
     b.size = s;
-    const std::size_t L = static_cast<std::size_t>(c.image_size / c.patch) * (c.image_size / c.patch);
+    const std::size_t L =
+        static_cast<std::size_t>(c.image_size / c.patch) * (c.image_size / c.patch);
     const std::size_t rows = static_cast<std::size_t>(s.B) * s.N * L;
     auto uniform = [&](std::vector<float>& v, std::size_t n, double lo, double hi) {
         v.resize(n);
-        for (float& x : v) x = static_cast<float>(rng.uniform(lo, hi));
+        for (float& x : v)
+            x = static_cast<float>(rng.uniform(lo, hi));
     };
     uniform(b.images, static_cast<std::size_t>(s.B) * s.N * c.image_size * c.image_size * 3, -1, 1);
     b.rays.resize(rows * 7);
@@ -62,21 +65,28 @@ HostBatch synthetic_batch(const ModelConfig& c, const BatchSize& s, std::uint64_
             x = normal(rng);
             n2 += x * x;
         }
-        for (double& x : v) x /= std::sqrt(n2);
-        for (double& x : p) x = rng.uniform(-1, 1);
+        for (double& x : v)
+            x /= std::sqrt(n2);
+        for (double& x : p)
+            x = rng.uniform(-1, 1);
         const double m[3] = {p[1] * v[2] - p[2] * v[1], p[2] * v[0] - p[0] * v[2],
                              p[0] * v[1] - p[1] * v[0]};
         float* out = b.rays.data() + 7 * r;
-        for (int k = 0; k < 3; ++k) out[k] = static_cast<float>(v[k]);
-        for (int k = 0; k < 3; ++k) out[3 + k] = static_cast<float>(m[k]);
+        for (int k = 0; k < 3; ++k)
+            out[k] = static_cast<float>(v[k]);
+        for (int k = 0; k < 3; ++k)
+            out[3 + k] = static_cast<float>(m[k]);
         out[6] = static_cast<float>(rng.uniform(0, 1.5));
     }
     b.fg.resize(rows);
-    for (float& f : b.fg) f = rng.chance(0.6) ? 1.f : 0.f;
+    for (float& f : b.fg)
+        f = rng.chance(0.6) ? 1.f : 0.f;
     b.t.resize(static_cast<std::size_t>(s.B));
-    for (std::int32_t& t : b.t) t = static_cast<std::int32_t>(rng.below(static_cast<std::uint64_t>(c.diffusion.steps)));
+    for (std::int32_t& t : b.t)
+        t = static_cast<std::int32_t>(rng.below(static_cast<std::uint64_t>(c.diffusion.steps)));
     b.noise.resize(rows * 7);
-    for (float& x : b.noise) x = static_cast<float>(normal(rng));
+    for (float& x : b.noise)
+        x = static_cast<float>(normal(rng));
     const double reach = 1.1 * c.triplane.bound; // some points outside the planes' cube
     uniform(b.sdf_points, static_cast<std::size_t>(s.B) * s.Q * 3, -reach, reach);
     uniform(b.sdf_values, static_cast<std::size_t>(s.B) * s.Q, -0.5, 0.5);

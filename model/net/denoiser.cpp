@@ -21,24 +21,25 @@ std::vector<float> patch_ndc(int grid) {
 
 namespace {
 
-int grid_of(const ModelConfig& c) { return c.image_size / c.patch; }
+int grid_of(const ModelConfig& c) {
+    return c.image_size / c.patch;
+}
 
 } // namespace
 
 Denoiser::Denoiser(nn::Store& store, const ModelConfig& c, int feature_width, int max_batch)
     : store_(store), width_(c.denoiser.width), tokens_per_view_(grid_of(c) * grid_of(c)),
       max_batch_(max_batch), max_views_(c.max_views),
-      input_(store, "denoiser.input",
-             {7, c.encoder.width, 1, feature_width, 2}, c.denoiser.width,
+      input_(store, "denoiser.input", {7, c.encoder.width, 1, feature_width, 2}, c.denoiser.width,
              max_batch * c.max_views * grid_of(c) * grid_of(c)),
       t_embed_(store, "denoiser.t_embed", c.denoiser.width, c.diffusion.steps, max_batch),
       final_(store, "denoiser.final", c.denoiser.width, 7, max_batch,
              c.max_views * grid_of(c) * grid_of(c)) {
     const int max_len = c.max_views * tokens_per_view_;
     for (int i = 0; i < c.denoiser.depth; ++i)
-        blocks_.push_back(std::make_unique<nn::DiTBlock>(store, "denoiser.blocks." + std::to_string(i),
-                                                         width_, c.denoiser.mlp_ratio, max_batch,
-                                                         max_len));
+        blocks_.push_back(
+            std::make_unique<nn::DiTBlock>(store, "denoiser.blocks." + std::to_string(i), width_,
+                                           c.denoiser.mlp_ratio, max_batch, max_len));
     // Token r of any batch sits at patch r % L: one NDC row per token of the largest batch.
     const std::vector<float> grid = patch_ndc(grid_of(c));
     std::vector<float> ndc;
@@ -52,8 +53,8 @@ Denoiser::Denoiser(nn::Store& store, const ModelConfig& c, int feature_width, in
                           std::move(ndc));
     d_res_ = store.shared("grad.denoiser_residual", static_cast<std::size_t>(rows) * width_);
     d_c_ = store.activation("denoiser.grad_c", static_cast<std::size_t>(max_batch) * width_);
-    d_scratch_ = store.shared("grad.denoiser_features",
-                              static_cast<std::size_t>(rows) * c.encoder.width);
+    d_scratch_ =
+        store.shared("grad.denoiser_features", static_cast<std::size_t>(rows) * c.encoder.width);
 }
 
 Tensor Denoiser::block_input(std::size_t i, int rows) const {
@@ -65,11 +66,11 @@ Tensor Denoiser::forward(Context& ctx, const DenoiserInputs& in, int B, int N) {
         throw InvalidArgument("net::Denoiser: " + std::to_string(B) + " scenes of " +
                               std::to_string(N) + " views exceed the plan");
     const int T = N * tokens_per_view_, rows = B * T;
-    Tensor x = input_.forward(ctx, {in.rays, in.features, in.cond_sdf, in.cond_feat,
-                                    store_.act(ndc_, {rows, 2})},
-                              rows);
+    Tensor x = input_.forward(
+        ctx, {in.rays, in.features, in.cond_sdf, in.cond_feat, store_.act(ndc_, {rows, 2})}, rows);
     const Tensor c = t_embed_.forward(ctx, in.t, B);
-    for (auto& b : blocks_) x = b->forward(ctx, x, c, B, T);
+    for (auto& b : blocks_)
+        x = b->forward(ctx, x, c, B, T);
     return final_.forward(ctx, x, c, B, T);
 }
 
@@ -97,7 +98,8 @@ void Denoiser::backward(Context& ctx, const DenoiserGradients& d_in, const Tenso
 double Denoiser::forward_flops(int B, int N) const {
     const int T = N * tokens_per_view_;
     double f = input_.forward_flops(B * T) + t_embed_.forward_flops(B) + final_.forward_flops(B, T);
-    for (const auto& b : blocks_) f += b->forward_flops(B, T);
+    for (const auto& b : blocks_)
+        f += b->forward_flops(B, T);
     return f;
 }
 

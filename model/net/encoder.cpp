@@ -19,9 +19,9 @@ Encoder::Encoder(nn::Store& store, const ModelConfig& c, int max_batch)
     if (stem_channels_ > 0)
         throw InvalidArgument("net::Encoder: [encoder] conv_stem is not built yet (needs im2col)");
     for (int i = 0; i < c.encoder.depth; ++i)
-        blocks_.push_back(std::make_unique<nn::Block>(
-            store, "encoder.blocks." + std::to_string(i), width_, c.encoder.mlp_ratio,
-            max_batch * c.max_views, tokens_));
+        blocks_.push_back(std::make_unique<nn::Block>(store, "encoder.blocks." + std::to_string(i),
+                                                      width_, c.encoder.mlp_ratio,
+                                                      max_batch * c.max_views, tokens_));
     const std::size_t rows = static_cast<std::size_t>(max_batch) * c.max_views * tokens_;
     const int in = patch_ * patch_ * 3;
     patches_ = store.activation("encoder.patches", rows * in);
@@ -38,7 +38,8 @@ Tensor Encoder::forward(Context& ctx, const Tensor& images, int B, int N) {
     const Tensor patches = store_.act(patches_, {rows, patch_ * patch_ * 3});
     ops::patchify(ctx, ops::PatchDesc{B * N, image_, image_, 3, patch_}, patches, images);
     Tensor x = embed_.forward(ctx, patches, B, N);
-    for (auto& block : blocks_) x = block->forward(ctx, x, B * N, tokens_);
+    for (auto& block : blocks_)
+        x = block->forward(ctx, x, B * N, tokens_);
     return norm_.forward(ctx, x, rows);
 }
 
@@ -55,11 +56,14 @@ void Encoder::backward(Context& ctx, const Tensor& d_features, const Tensor& /*i
     embed_.backward(ctx, nullptr, d_res, store_.act(patches_, {rows, patch_ * patch_ * 3}), B, N);
 }
 
-Tensor Encoder::embed_output(int rows) const { return embed_.output(rows); }
+Tensor Encoder::embed_output(int rows) const {
+    return embed_.output(rows);
+}
 
 double Encoder::forward_flops(int B, int N) const {
     double f = embed_.forward_flops(B, N);
-    for (const auto& b : blocks_) f += b->forward_flops(B * N, tokens_);
+    for (const auto& b : blocks_)
+        f += b->forward_flops(B * N, tokens_);
     return f;
 }
 

@@ -12,7 +12,9 @@ namespace gcray::net {
 
 namespace {
 
-std::size_t sz(long long v) { return static_cast<std::size_t>(v); }
+std::size_t sz(long long v) {
+    return static_cast<std::size_t>(v);
+}
 
 } // namespace
 
@@ -46,12 +48,13 @@ GCRayNet::GCRayNet(Context& ctx, const ModelConfig& config, Limits limits)
     eik_points_ = store_.activation("in.eik_points", sz(B) * E * 3);
 
     sqrt_abar_ = store_.constant("schedule.sqrt_abar", schedule_.sqrt_abar());
-    sqrt_1m_abar_ = store_.constant("schedule.sqrt_one_minus_abar", schedule_.sqrt_one_minus_abar());
+    sqrt_1m_abar_ =
+        store_.constant("schedule.sqrt_one_minus_abar", schedule_.sqrt_one_minus_abar());
     inv_sqrt_abar_ = store_.constant("schedule.inv_sqrt_abar", schedule_.inv_sqrt_abar());
     eps_to_x0_ = store_.constant("schedule.eps_to_x0", schedule_.eps_to_x0());
-    loss_weights_ = store_.constant("loss.weights", {1.f, config.loss.lambda_sdf,
-                                                     config.loss.lambda_eik,
-                                                     config.loss.lambda_surf});
+    loss_weights_ =
+        store_.constant("loss.weights", {1.f, config.loss.lambda_sdf, config.loss.lambda_eik,
+                                         config.loss.lambda_surf});
 
     coef_a_ = store_.activation("noising.a", sz(B));
     coef_s_ = store_.activation("noising.s", sz(B));
@@ -71,9 +74,9 @@ GCRayNet::GCRayNet(Context& ctx, const ModelConfig& config, Limits limits)
     wsum_surf_ = store_.activation("loss.surf.weight_sum", 1);
 
     d_features_ = store_.activation("grad.features", rows * config.encoder.width);
-    d_planes_ = store_.activation("grad.planes", sz(B) * 3 * config.triplane.resolution *
-                                                     config.triplane.resolution *
-                                                     config.triplane.channels);
+    d_planes_ =
+        store_.activation("grad.planes", sz(B) * 3 * config.triplane.resolution *
+                                             config.triplane.resolution * config.triplane.channels);
     d_out_ = store_.activation("grad.denoiser_out", rows * 7);
     d_r0_ = store_.activation("grad.r0_hat", rows * 7);
     d_ends_ = store_.activation("grad.r0_hat.endpoints", rows * 3);
@@ -101,13 +104,12 @@ void GCRayNet::initialize(std::uint64_t seed) {
 void GCRayNet::check(const BatchSize& s) const {
     if (s.B < 1 || s.B > limits_.batch || s.N < 1 || s.N > config_.max_views || s.Q < 1 ||
         s.Q > limits_.sdf_points || s.E < 1 || s.E > limits_.eik_points)
-        throw InvalidArgument("net::GCRayNet: batch of " + std::to_string(s.B) + " x " +
-                              std::to_string(s.N) + " views, " + std::to_string(s.Q) +
-                              " SDF and " + std::to_string(s.E) +
-                              " eikonal points exceeds the plan (" + std::to_string(limits_.batch) +
-                              " x " + std::to_string(config_.max_views) + ", " +
-                              std::to_string(limits_.sdf_points) + ", " +
-                              std::to_string(limits_.eik_points) + ")");
+        throw InvalidArgument(
+            "net::GCRayNet: batch of " + std::to_string(s.B) + " x " + std::to_string(s.N) +
+            " views, " + std::to_string(s.Q) + " SDF and " + std::to_string(s.E) +
+            " eikonal points exceeds the plan (" + std::to_string(limits_.batch) + " x " +
+            std::to_string(config_.max_views) + ", " + std::to_string(limits_.sdf_points) + ", " +
+            std::to_string(limits_.eik_points) + ")");
 }
 
 BatchTensors GCRayNet::inputs(const BatchSize& s) const {
@@ -125,19 +127,22 @@ BatchTensors GCRayNet::inputs(const BatchSize& s) const {
     return b;
 }
 
-Tensor GCRayNet::losses() const { return store_.act(losses_, {kLossCount}); }
+Tensor GCRayNet::losses() const {
+    return store_.act(losses_, {kLossCount});
+}
 
 Tensor GCRayNet::image_features(const BatchSize& s) const {
     const int M = s.N * tokens_per_view();
     return encoder_->output(s.B * M).reshaped({s.B, M, config_.encoder.width});
 }
 
-Tensor GCRayNet::planes(const BatchSize& s) const { return head_->planes(s.B); }
+Tensor GCRayNet::planes(const BatchSize& s) const {
+    return head_->planes(s.B);
+}
 
 Tensor GCRayNet::cond_sdf(const BatchSize& s) const {
     const int M = s.N * tokens_per_view();
-    return config_.denoiser.sdf_condition ? q_cond_->sdf(s.B, M)
-                                          : store_.act(zeros_sdf_, {s.B, M});
+    return config_.denoiser.sdf_condition ? q_cond_->sdf(s.B, M) : store_.act(zeros_sdf_, {s.B, M});
 }
 
 Tensor GCRayNet::cond_feat(const BatchSize& s) const {
@@ -183,7 +188,8 @@ Tensor GCRayNet::denoise(Context& ctx, const BatchSize& s) {
         din.cond_feat = q_cond_->features(B, M).reshaped({rows, cf_});
     }
     const Tensor out = denoiser_->forward(ctx, din, B, s.N);
-    if (config_.denoiser.prediction != "eps") return out;
+    if (config_.denoiser.prediction != "eps")
+        return out;
     // R̂_0 = (R_t - sqrt(1 - abar) eps-hat) / sqrt(abar), per scene.
     const Tensor ia = store_.act(coef_inv_, {B}), e2x = store_.act(coef_e2x_, {B});
     ops::gather_rows(ctx, ia, in.t, store_.act(inv_sqrt_abar_, {T}), B, T, 1);
@@ -259,9 +265,9 @@ void GCRayNet::backward(Context& ctx, const BatchSize& s) {
     const Tensor F = image_features(s);
     const Tensor P = planes(s);
     const Tensor d_F = store_.act(d_features_, {rows, We});
-    const Tensor d_P = store_.act(d_planes_, {B, 3, config_.triplane.resolution,
-                                              config_.triplane.resolution,
-                                              config_.triplane.channels});
+    const Tensor d_P =
+        store_.act(d_planes_, {B, 3, config_.triplane.resolution, config_.triplane.resolution,
+                               config_.triplane.channels});
     ops::fill(ctx, d_F, 0.f);
     ops::fill(ctx, d_P, 0.f);
     const bool eps = config_.denoiser.prediction == "eps";

@@ -19,7 +19,7 @@ namespace gcray::net {
 
 // The largest batch the network plans for.
 struct Limits {
-    int batch = 8;        // B scenes
+    int batch = 8;         // B scenes
     int sdf_points = 1024; // Q L_sdf samples per scene
     int eik_points = 256;  // E L_eik points per scene
 };

@@ -13,7 +13,8 @@ ops::SdfDesc sdf_desc(const ModelConfig& c, int batch) {
     d.plane.channels = c.triplane.channels;
     d.plane.resolution = c.triplane.resolution;
     d.plane.bound = c.triplane.bound;
-    d.plane.reduce = c.sdf.reduce == "concat" ? ops::TriplaneReduce::concat : ops::TriplaneReduce::sum;
+    d.plane.reduce =
+        c.sdf.reduce == "concat" ? ops::TriplaneReduce::concat : ops::TriplaneReduce::sum;
     d.plane.batch = batch;
     d.hidden = c.sdf.hidden;
     d.layers = c.sdf.layers;
@@ -37,7 +38,9 @@ SdfDecoder::SdfDecoder(nn::Store& store, const ModelConfig& config)
     }
 }
 
-int SdfDecoder::feature_width() const { return ops::sdf_feature_width(desc(1)); }
+int SdfDecoder::feature_width() const {
+    return ops::sdf_feature_width(desc(1));
+}
 
 void SdfDecoder::initialize(std::uint64_t seed) {
     const ops::SdfDesc d = desc(1);
@@ -64,10 +67,13 @@ SdfQuery::SdfQuery(SdfDecoder& decoder, const std::string& name, int max_batch, 
     s.need_workspace(ops::sdf_backward_workspace_elements(s.context().device(), d, max_points));
 }
 
-Tensor SdfQuery::sdf(int B, int P) const { return decoder_.store().act(sdf_, {B, P}); }
+Tensor SdfQuery::sdf(int B, int P) const {
+    return decoder_.store().act(sdf_, {B, P});
+}
 
 Tensor SdfQuery::features(int B, int P) const {
-    if (!with_features_) throw InvalidArgument("net::SdfQuery '" + name_ + "' has no features");
+    if (!with_features_)
+        throw InvalidArgument("net::SdfQuery '" + name_ + "' has no features");
     return decoder_.store().act(features_, {B, P, decoder_.feature_width()});
 }
 
@@ -86,8 +92,8 @@ void SdfQuery::backward(Context& ctx, const Tensor* d_points, const Tensor& d_pl
                         const Tensor& d_sdf, const Tensor* d_features, const Tensor& points,
                         const Tensor& planes, int B, int P) {
     const ops::SdfDesc d = decoder_.desc(B);
-    const Tensor ws = decoder_.store().workspace(
-        ops::sdf_backward_workspace_elements(ctx.device(), d, P));
+    const Tensor ws =
+        decoder_.store().workspace(ops::sdf_backward_workspace_elements(ctx.device(), d, P));
     ops::sdf_backward(ctx, d, d_points, &d_planes, decoder_.grads(), ws, d_sdf, d_features, points,
                       planes, decoder_.params(), P);
 }

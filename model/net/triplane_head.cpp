@@ -38,14 +38,17 @@ TriplaneHead::TriplaneHead(nn::Store& store, const ModelConfig& c, int max_batch
 
 Tensor TriplaneHead::block_input(std::size_t i, int rows) const {
     // Block i of the sequence cross..., blocks... reads the previous one's output.
-    if (i == 0) return store_.act(x0_, {rows, width_});
-    if (i <= cross_.size()) return cross_[i - 1]->output(rows);
+    if (i == 0)
+        return store_.act(x0_, {rows, width_});
+    if (i <= cross_.size())
+        return cross_[i - 1]->output(rows);
     return blocks_[i - 1 - cross_.size()]->output(rows);
 }
 
 Tensor TriplaneHead::forward(Context& ctx, const Tensor& features, int B, int M) {
     if (B < 1 || B > max_batch_)
-        throw InvalidArgument("net::TriplaneHead: batch " + std::to_string(B) + " exceeds the plan");
+        throw InvalidArgument("net::TriplaneHead: batch " + std::to_string(B) +
+                              " exceeds the plan");
     const int rows = B * queries_;
     // Every scene starts from the same learned queries.
     const Tensor x0 = store_.act(x0_, {rows, width_});
@@ -53,8 +56,10 @@ Tensor TriplaneHead::forward(Context& ctx, const Tensor& features, int B, int M)
     ops::add_rows(ctx, x0, x0, store_.param(query_param_, {queries_, width_}), rows, width_,
                   queries_);
     Tensor x = x0;
-    for (auto& b : cross_) x = b->forward(ctx, x, features, B, queries_, M);
-    for (auto& b : blocks_) x = b->forward(ctx, x, B, queries_);
+    for (auto& b : cross_)
+        x = b->forward(ctx, x, features, B, queries_, M);
+    for (auto& b : blocks_)
+        x = b->forward(ctx, x, B, queries_);
     const Tensor coarse = out_.forward(ctx, norm_.forward(ctx, x, rows), rows);
     const Tensor planes = store_.act(planes_, {B, 3, resolution_, resolution_, channels_});
     ops::plane_resample(ctx, ops::PlaneResampleDesc{B, query_res_, resolution_, channels_}, planes,
@@ -82,8 +87,10 @@ void TriplaneHead::backward(Context& ctx, const Tensor& d_features, const Tensor
 
 double TriplaneHead::forward_flops(int B, int M) const {
     double f = out_.forward_flops(B * queries_);
-    for (const auto& b : cross_) f += b->forward_flops(B, queries_, M);
-    for (const auto& b : blocks_) f += b->forward_flops(B, queries_);
+    for (const auto& b : cross_)
+        f += b->forward_flops(B, queries_, M);
+    for (const auto& b : blocks_)
+        f += b->forward_flops(B, queries_);
     return f;
 }
 

@@ -1,6 +1,6 @@
 // The triplane head Φ (docs/model.md "Triplane head"): 3 Rq^2 learned query tokens cross-attend to
-// all image tokens of a scene, then self-attend; a LayerNorm and a linear map give three C x Rq x Rq
-// planes, bilinearly resampled to the R x R planes the SDF reads.
+// all image tokens of a scene, then self-attend; a LayerNorm and a linear map give three C x Rq x
+// Rq planes, bilinearly resampled to the R x R planes the SDF reads.
 #pragma once
 
 #include "model/net/config.hpp"

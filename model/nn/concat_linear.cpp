@@ -45,12 +45,14 @@ ops::GemmDesc piece_input_grad(int rows, int w, int in, int out) {
 
 } // namespace
 
-ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<int> widths,
-                           int out, int max_rows)
+ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<int> widths, int out,
+                           int max_rows)
     : store_(store), name_(name), widths_(std::move(widths)), out_(out), max_rows_(max_rows) {
-    if (widths_.empty()) throw InvalidArgument("nn::ConcatLinear '" + name + "': no inputs");
+    if (widths_.empty())
+        throw InvalidArgument("nn::ConcatLinear '" + name + "': no inputs");
     for (int w : widths_) {
-        if (w < 1) throw InvalidArgument("nn::ConcatLinear '" + name + "': empty input");
+        if (w < 1)
+            throw InvalidArgument("nn::ConcatLinear '" + name + "': empty input");
         offsets_.push_back(in_);
         in_ += w;
     }
@@ -59,9 +61,12 @@ ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<in
     y_ = store.activation(name + ".out", static_cast<std::size_t>(max_rows) * out);
     const DeviceInfo& dev = store.context().device();
     for (int w : widths_) {
-        store.need_workspace(ops::gemm_workspace_elements(dev, piece_forward(max_rows, w, in_, out, false)));
-        store.need_workspace(ops::gemm_workspace_elements(dev, piece_weight_grad(max_rows, w, in_, out)));
-        store.need_workspace(ops::gemm_workspace_elements(dev, piece_input_grad(max_rows, w, in_, out)));
+        store.need_workspace(
+            ops::gemm_workspace_elements(dev, piece_forward(max_rows, w, in_, out, false)));
+        store.need_workspace(
+            ops::gemm_workspace_elements(dev, piece_weight_grad(max_rows, w, in_, out)));
+        store.need_workspace(
+            ops::gemm_workspace_elements(dev, piece_input_grad(max_rows, w, in_, out)));
     }
 }
 
@@ -76,9 +81,11 @@ Tensor ConcatLinear::forward(Context& ctx, const std::vector<Tensor>& x, int row
     const Tensor b = store_.param(bias_);
     for (std::size_t j = 0; j < widths_.size(); ++j) {
         ops::GemmDesc d = piece_forward(rows, widths_[j], in_, out_, j == 0);
-        if (j == 0) d.epilogue = ops::GemmEpilogue::bias;
+        if (j == 0)
+            d.epilogue = ops::GemmEpilogue::bias;
         const Tensor ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), d));
-        const Tensor wj = w.slice(offsets_[j], {static_cast<std::int64_t>(w.numel() - offsets_[j])});
+        const Tensor wj =
+            w.slice(offsets_[j], {static_cast<std::int64_t>(w.numel() - offsets_[j])});
         ops::gemm(ctx, d, y, nullptr, &ws, x[j], wj, j == 0 ? &b : nullptr);
     }
     return y;

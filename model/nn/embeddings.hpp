@@ -30,7 +30,9 @@ class PatchEmbedding {
     // d_patches [B N L, in] assigned when non-null; parameter gradients accumulate.
     void backward(Context& ctx, const Tensor* d_patches, const Tensor& d_tokens,
                   const Tensor& patches, int B, int N);
-    double forward_flops(int B, int N) const { return proj_.forward_flops(B * N * tokens_per_view_); }
+    double forward_flops(int B, int N) const {
+        return proj_.forward_flops(B * N * tokens_per_view_);
+    }
     Tensor output(int rows) const { return store_.act(out_, {rows, width_}); }
 
   private:

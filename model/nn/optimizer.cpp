@@ -11,7 +11,9 @@ AdamW::AdamW(Store& store) : store_(store) {
     store.need_workspace(ops::reduce_workspace(store.context().device()));
 }
 
-Tensor AdamW::grad_norm_squared() const { return store_.act(sumsq_, {1}); }
+Tensor AdamW::grad_norm_squared() const {
+    return store_.act(sumsq_, {1});
+}
 
 void AdamW::step(Context& ctx, const AdamWSettings& s, int step) {
     const Tensor sumsq = store_.act(sumsq_, {1}), factor = store_.act(factor_, {1});
@@ -29,7 +31,8 @@ void AdamW::step(Context& ctx, const AdamWSettings& s, int step) {
     }
     for (Group g : {Group::decay, Group::no_decay}) {
         const auto [begin, end] = store_.group_range(g);
-        if (end <= begin) continue;
+        if (end <= begin)
+            continue;
         const Shape n{static_cast<std::int64_t>(end - begin)};
         c.weight_decay = g == Group::decay ? s.weight_decay : 0.f;
         ops::adamw_step(ctx, store_.params_flat().slice(begin, n),

@@ -56,7 +56,8 @@ void randomize(Context& ctx, GCRayNet& net, std::uint32_t seed) {
     const Tensor& p = net.store().params_flat();
     std::vector<float> v = ctx.read<float>(p);
     const std::vector<float> r = random_floats(v.size(), seed + 1, -0.15f, 0.15f);
-    for (std::size_t i = 0; i < v.size(); ++i) v[i] += r[i];
+    for (std::size_t i = 0; i < v.size(); ++i)
+        v[i] += r[i];
     ctx.write(p, v);
 }
 
@@ -78,7 +79,8 @@ void check_gradients(const ModelConfig& c, std::uint32_t seed) {
     net.backward(ctx, s);
     const std::vector<float> grads = ctx.read<float>(net.store().grads_flat());
     const std::vector<float> loss = ctx.read<float>(net.losses());
-    for (int i = 0; i < net::kLossCount; ++i) EXPECT_TRUE(std::isfinite(loss[i])) << i;
+    for (int i = 0; i < net::kLossCount; ++i)
+        EXPECT_TRUE(std::isfinite(loss[i])) << i;
     std::printf("losses: diff %.5f sdf %.5f eik %.5f surf %.5f total %.5f\n", loss[0], loss[1],
                 loss[2], loss[3], loss[4]);
 
@@ -93,8 +95,8 @@ void check_gradients(const ModelConfig& c, std::uint32_t seed) {
         const std::size_t picks[3] = {0, n / 2, n - 1};
         double scale = 0;
         for (std::size_t k = 0; k < n; ++k)
-            scale = std::max(scale, std::abs(static_cast<double>(
-                                        grads[slot.offset() - base + e.offset + k])));
+            scale = std::max(
+                scale, std::abs(static_cast<double>(grads[slot.offset() - base + e.offset + k])));
         for (std::size_t k : picks) {
             const std::size_t elem = slot.offset() + e.offset + k;
             const Tensor one = st.params_flat().slice(elem - base, {1});
@@ -108,11 +110,13 @@ void check_gradients(const ModelConfig& c, std::uint32_t seed) {
                                 static_cast<double>(v - static_cast<float>(h));
             const double fd = (up - down) / step, an = grads[elem - base];
             const double err = std::abs(an - fd);
-            const double tol = 2e-2 * std::max(scale, 1e-3) + 3e-2 * std::abs(fd);
+            // f32 rounding of the two losses, divided by the step, bounds what FD can resolve.
+            const double noise = 8 * 6e-8 * std::max(std::abs(up), std::abs(down)) / step;
+            const double tol = 2e-2 * std::max(scale, 1e-3) + 3e-2 * std::abs(fd) + noise;
             worst = std::max(worst, err / std::max(scale, 1e-3));
             EXPECT_LE(err, tol) << e.name << "[" << k << "]: backward " << an
-                                << ", finite differences " << fd << " (tensor max |grad| "
-                                << scale << ")";
+                                << ", finite differences " << fd << " (tensor max |grad| " << scale
+                                << ")";
             ++checked;
         }
     }
@@ -120,7 +124,9 @@ void check_gradients(const ModelConfig& c, std::uint32_t seed) {
                 st.checkpoint_entries().size(), worst);
 }
 
-TEST(GCRayNet, GradientsMatchFiniteDifferencesX0) { check_gradients(tiny(), 11); }
+TEST(GCRayNet, GradientsMatchFiniteDifferencesX0) {
+    check_gradients(tiny(), 11);
+}
 
 TEST(GCRayNet, GradientsMatchFiniteDifferencesEpsSumReduce) {
     ModelConfig c = tiny();
@@ -134,8 +140,10 @@ TEST(GCRayNet, ConditionSwitches) {
     const BatchSize s{2, 3, 7, 5};
     for (int mode = 0; mode < 2; ++mode) {
         ModelConfig c = tiny();
-        if (mode == 0) c.denoiser.sdf_condition = false;
-        else c.denoiser.detach_condition = true;
+        if (mode == 0)
+            c.denoiser.sdf_condition = false;
+        else
+            c.denoiser.detach_condition = true;
         c.loss.lambda_sdf = c.loss.lambda_eik = c.loss.lambda_surf = 0.f;
         GCRayNet net(ctx, c, net::Limits{2, 7, 5});
         randomize(ctx, net, 21);
@@ -144,11 +152,14 @@ TEST(GCRayNet, ConditionSwitches) {
         net.forward(ctx, s);
         net.backward(ctx, s);
         if (mode == 0) { // the denoiser sees zeros
-            for (float v : ctx.read<float>(net.cond_sdf(s))) ASSERT_EQ(v, 0.f);
-            for (float v : ctx.read<float>(net.cond_feat(s))) ASSERT_EQ(v, 0.f);
+            for (float v : ctx.read<float>(net.cond_sdf(s)))
+                ASSERT_EQ(v, 0.f);
+            for (float v : ctx.read<float>(net.cond_feat(s)))
+                ASSERT_EQ(v, 0.f);
         }
         // With only L_diff and no gradient through the conditioning, F_θ's decoder gets none.
-        for (float g : ctx.read<float>(net.sdf().grads())) ASSERT_EQ(g, 0.f) << "mode " << mode;
+        for (float g : ctx.read<float>(net.sdf().grads()))
+            ASSERT_EQ(g, 0.f) << "mode " << mode;
     }
 }
 
@@ -175,7 +186,8 @@ TEST(GCRayNet, TrainingStepAllocatesNothingAndSyncsOnce) {
         }
         const float total = io.result(h)[net::kLossTotal];
         EXPECT_TRUE(std::isfinite(total));
-        if (step == 1) first = total;
+        if (step == 1)
+            first = total;
         last = total;
     }
     EXPECT_LT(last, first); // the same batch four times: the loss goes down

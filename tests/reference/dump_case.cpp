@@ -31,18 +31,28 @@ int run(int argc, char** argv) {
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
-            if (i + 1 >= argc) throw InvalidArgument("reference_dump: " + a + " needs a value");
+            if (i + 1 >= argc)
+                throw InvalidArgument("reference_dump: " + a + " needs a value");
             return argv[++i];
         };
-        if (a == "--config") config_path = next();
-        else if (a == "--out") out_dir = next();
-        else if (a == "--scenes") B = std::stoi(next());
-        else if (a == "--views") N = std::stoi(next());
-        else if (a == "--sdf-points") Q = std::stoi(next());
-        else if (a == "--eik-points") E = std::stoi(next());
-        else if (a == "--seed") seed = std::stoull(next());
-        else if (a == "--eik-step") eik_step = std::stof(next());
-        else if (a == "--prediction") prediction = next();
+        if (a == "--config")
+            config_path = next();
+        else if (a == "--out")
+            out_dir = next();
+        else if (a == "--scenes")
+            B = std::stoi(next());
+        else if (a == "--views")
+            N = std::stoi(next());
+        else if (a == "--sdf-points")
+            Q = std::stoi(next());
+        else if (a == "--eik-points")
+            E = std::stoi(next());
+        else if (a == "--seed")
+            seed = std::stoull(next());
+        else if (a == "--eik-step")
+            eik_step = std::stof(next());
+        else if (a == "--prediction")
+            prediction = next();
         else if (a == "--help") {
             std::puts("reference_dump --config FILE --out DIR [--scenes B] [--views N] "
                       "[--sdf-points Q] [--eik-points E] [--seed S] [--eik-step H] "
@@ -54,8 +64,10 @@ int run(int argc, char** argv) {
     if (config_path.empty() || out_dir.empty())
         throw InvalidArgument("reference_dump: --config and --out are required");
     net::ModelConfig c = net::load_config_toml(config_path);
-    if (eik_step > 0) c.loss.eik_step = eik_step;
-    if (!prediction.empty()) c.denoiser.prediction = prediction;
+    if (eik_step > 0)
+        c.loss.eik_step = eik_step;
+    if (!prediction.empty())
+        c.denoiser.prediction = prediction;
     std::filesystem::create_directories(out_dir);
 
     Context ctx;
@@ -81,15 +93,14 @@ int run(int argc, char** argv) {
     io::save_weights(ctx, net, out_dir + "/weights.safetensors");
 
     const int I = c.image_size, L = net.tokens_per_view(), M = N * L;
-    std::vector<io::SafeTensorOut> in{
-        {"images", "F32", {B, N, I, I, 3}, batch.images.data()},
-        {"rays", "F32", {B, N, L, 7}, batch.rays.data()},
-        {"fg", "F32", {B, N, L}, batch.fg.data()},
-        {"t", "I32", {B}, batch.t.data()},
-        {"noise", "F32", {B, N, L, 7}, batch.noise.data()},
-        {"sdf_points", "F32", {B, Q, 3}, batch.sdf_points.data()},
-        {"sdf_values", "F32", {B, Q}, batch.sdf_values.data()},
-        {"eik_points", "F32", {B, E, 3}, batch.eik_points.data()}};
+    std::vector<io::SafeTensorOut> in{{"images", "F32", {B, N, I, I, 3}, batch.images.data()},
+                                      {"rays", "F32", {B, N, L, 7}, batch.rays.data()},
+                                      {"fg", "F32", {B, N, L}, batch.fg.data()},
+                                      {"t", "I32", {B}, batch.t.data()},
+                                      {"noise", "F32", {B, N, L, 7}, batch.noise.data()},
+                                      {"sdf_points", "F32", {B, Q, 3}, batch.sdf_points.data()},
+                                      {"sdf_values", "F32", {B, Q}, batch.sdf_values.data()},
+                                      {"eik_points", "F32", {B, E, 3}, batch.eik_points.data()}};
     io::write_safetensors(out_dir + "/batch.safetensors", in, {});
 
     std::vector<io::HostTensor> got;
@@ -103,7 +114,8 @@ int run(int argc, char** argv) {
     got.push_back(host(ctx, "R0_hat", net.r0_hat(size), {B, M, 7}));
     const std::vector<float> losses = ctx.read<float>(net.losses());
     const char* names[] = {"loss.diff", "loss.sdf", "loss.eik", "loss.surf", "loss.total"};
-    for (int i = 0; i < net::kLossCount; ++i) got.push_back({names[i], {}, {losses[i]}});
+    for (int i = 0; i < net::kLossCount; ++i)
+        got.push_back({names[i], {}, {losses[i]}});
     for (io::HostTensor& t :
          io::checkpoint_tensors(ctx, net.store(), net.store().grads_flat(), "grad."))
         got.push_back(std::move(t));
