@@ -3,6 +3,7 @@
 
 #include "runtime/error.hpp"
 #include "runtime/ops/elementwise.hpp"
+#include "runtime/profiler.hpp"
 
 #include <string>
 
@@ -62,6 +63,7 @@ Tensor Denoiser::block_input(std::size_t i, int rows) const {
 }
 
 Tensor Denoiser::forward(Context& ctx, const DenoiserInputs& in, int B, int N) {
+    ProfileScope scope(ctx, "denoiser");
     if (B < 1 || B > max_batch_ || N < 1 || N > max_views_)
         throw InvalidArgument("net::Denoiser: " + std::to_string(B) + " scenes of " +
                               std::to_string(N) + " views exceed the plan");
@@ -76,6 +78,7 @@ Tensor Denoiser::forward(Context& ctx, const DenoiserInputs& in, int B, int N) {
 
 void Denoiser::backward(Context& ctx, const DenoiserGradients& d_in, const Tensor& d_out,
                         const DenoiserInputs& in, int B, int N) {
+    ProfileScope scope(ctx, "denoiser");
     const int T = N * tokens_per_view_, rows = B * T;
     const Tensor c = t_embed_.output(B);
     const Tensor d_c = store_.act(d_c_, {B, width_});

@@ -3,6 +3,7 @@
 
 #include "runtime/error.hpp"
 #include "runtime/ops/layout.hpp"
+#include "runtime/profiler.hpp"
 
 #include <string>
 
@@ -29,6 +30,7 @@ Encoder::Encoder(nn::Store& store, const ModelConfig& c, int max_batch)
 }
 
 Tensor Encoder::forward(Context& ctx, const Tensor& images, int B, int N) {
+    ProfileScope scope(ctx, "encoder");
     if (B < 1 || B > max_batch_ || N < 1 || N > max_views_)
         throw InvalidArgument("net::Encoder: " + std::to_string(B) + " scenes of " +
                               std::to_string(N) + " views exceed the plan (" +
@@ -45,6 +47,7 @@ Tensor Encoder::forward(Context& ctx, const Tensor& images, int B, int N) {
 
 void Encoder::backward(Context& ctx, const Tensor& d_features, const Tensor& /*images*/, int B,
                        int N) {
+    ProfileScope scope(ctx, "encoder");
     const int rows = B * N * tokens_;
     const Tensor d_res = store_.act(d_res_, {rows, width_});
     const Tensor last = blocks_.empty() ? embed_output(rows) : blocks_.back()->output(rows);

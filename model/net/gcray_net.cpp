@@ -7,6 +7,7 @@
 #include "runtime/ops/rays.hpp"
 #include "runtime/ops/reduce.hpp"
 #include "runtime/ops/rows.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::net {
 
@@ -162,6 +163,7 @@ Tensor GCRayNet::r0_hat(const BatchSize& s) const {
 }
 
 void GCRayNet::encode(Context& ctx, const BatchSize& s) {
+    ProfileScope scope(ctx, "encode");
     check(s);
     const Tensor F = encoder_->forward(ctx, inputs(s).images, s.B, s.N);
     head_->forward(ctx, F, s.B, s.N * tokens_per_view());
@@ -172,6 +174,7 @@ Tensor GCRayNet::rays_t(const BatchSize& s) const {
 }
 
 Tensor GCRayNet::denoise(Context& ctx, const BatchSize& s) {
+    ProfileScope scope(ctx, "denoise");
     check(s);
     const BatchTensors in = inputs(s);
     const int B = s.B, M = s.N * tokens_per_view(), rows = B * M, T = schedule_.steps;
@@ -200,6 +203,7 @@ Tensor GCRayNet::denoise(Context& ctx, const BatchSize& s) {
 }
 
 void GCRayNet::forward(Context& ctx, const BatchSize& s) {
+    ProfileScope scope(ctx, "forward");
     check(s);
     const BatchTensors in = inputs(s);
     const int B = s.B, M = s.N * tokens_per_view(), rows = B * M, T = schedule_.steps;
@@ -258,6 +262,7 @@ void GCRayNet::forward(Context& ctx, const BatchSize& s) {
 }
 
 void GCRayNet::backward(Context& ctx, const BatchSize& s) {
+    ProfileScope scope(ctx, "backward");
     check(s);
     const BatchTensors in = inputs(s);
     const int B = s.B, M = s.N * tokens_per_view(), rows = B * M, We = config_.encoder.width;

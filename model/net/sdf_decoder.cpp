@@ -3,6 +3,7 @@
 
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
+#include "runtime/profiler.hpp"
 
 #include <cmath>
 
@@ -78,6 +79,7 @@ Tensor SdfQuery::features(int B, int P) const {
 }
 
 Tensor SdfQuery::forward(Context& ctx, const Tensor& points, const Tensor& planes, int B, int P) {
+    ProfileScope scope(ctx, name_);
     if (B < 1 || B > max_batch_ || P < 1 || P > max_points_)
         throw InvalidArgument("net::SdfQuery '" + name_ + "': " + std::to_string(B) + " x " +
                               std::to_string(P) + " points exceed the plan");
@@ -91,6 +93,7 @@ Tensor SdfQuery::forward(Context& ctx, const Tensor& points, const Tensor& plane
 void SdfQuery::backward(Context& ctx, const Tensor* d_points, const Tensor& d_planes,
                         const Tensor& d_sdf, const Tensor* d_features, const Tensor& points,
                         const Tensor& planes, int B, int P) {
+    ProfileScope scope(ctx, name_);
     const ops::SdfDesc d = decoder_.desc(B);
     const Tensor ws =
         decoder_.store().workspace(ops::sdf_backward_workspace_elements(ctx.device(), d, P));

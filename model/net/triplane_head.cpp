@@ -4,6 +4,7 @@
 #include "runtime/error.hpp"
 #include "runtime/ops/elementwise.hpp"
 #include "runtime/ops/layout.hpp"
+#include "runtime/profiler.hpp"
 
 #include <string>
 
@@ -46,6 +47,7 @@ Tensor TriplaneHead::block_input(std::size_t i, int rows) const {
 }
 
 Tensor TriplaneHead::forward(Context& ctx, const Tensor& features, int B, int M) {
+    ProfileScope scope(ctx, "triplane");
     if (B < 1 || B > max_batch_)
         throw InvalidArgument("net::TriplaneHead: batch " + std::to_string(B) +
                               " exceeds the plan");
@@ -69,6 +71,7 @@ Tensor TriplaneHead::forward(Context& ctx, const Tensor& features, int B, int M)
 
 void TriplaneHead::backward(Context& ctx, const Tensor& d_features, const Tensor& d_planes,
                             const Tensor& features, int B, int M) {
+    ProfileScope scope(ctx, "triplane");
     const int rows = B * queries_;
     const Tensor d_coarse = store_.act(coarse_d_, {rows, channels_});
     ops::plane_resample_adjoint(ctx, ops::PlaneResampleDesc{B, query_res_, resolution_, channels_},

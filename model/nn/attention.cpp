@@ -3,6 +3,7 @@
 
 #include "runtime/error.hpp"
 #include "runtime/ops/attention.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::nn {
 
@@ -48,6 +49,7 @@ SelfAttention::SelfAttention(Store& store, const std::string& name, int channels
     : store_(store), channels_(channels),
       qkv_(store, name + ".qkv", channels, 3 * channels, max_batch * max_len),
       proj_(store, name + ".proj", channels, channels, max_batch * max_len) {
+    label_ = scope_label(name);
     const int heads = heads_of(channels, name);
     const std::size_t rows = static_cast<std::size_t>(max_batch) * max_len;
     attn_ = store.activation(name + ".attn", rows * channels);
@@ -60,6 +62,7 @@ SelfAttention::SelfAttention(Store& store, const std::string& name, int channels
 
 void SelfAttention::forward_into(Context& ctx, const Tensor& out, const Tensor& x, int B, int T,
                                  float beta) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, C = channels_;
     const Tensor qkv = qkv_.forward(ctx, x, rows);
     const Tensor attn = store_.act(attn_, {rows, C});
@@ -70,6 +73,7 @@ void SelfAttention::forward_into(Context& ctx, const Tensor& out, const Tensor& 
 
 void SelfAttention::backward(Context& ctx, const Tensor& d_x, const Tensor& d_out, const Tensor& x,
                              int B, int T, bool accumulate_dx) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, C = channels_;
     const Tensor attn = store_.act(attn_, {rows, C});
     const Tensor d_attn = store_.act(d_attn_, {rows, C});
@@ -94,6 +98,7 @@ CrossAttention::CrossAttention(Store& store, const std::string& name, int q_chan
       q_(store, name + ".q", q_channels, q_channels, max_batch * max_q_len),
       kv_(store, name + ".kv", kv_channels, 2 * q_channels, max_batch * max_kv_len),
       proj_(store, name + ".proj", q_channels, q_channels, max_batch * max_q_len) {
+    label_ = scope_label(name);
     const int heads = heads_of(q_channels, name);
     const std::size_t q_rows = static_cast<std::size_t>(max_batch) * max_q_len;
     const std::size_t kv_rows = static_cast<std::size_t>(max_batch) * max_kv_len;
@@ -108,6 +113,7 @@ CrossAttention::CrossAttention(Store& store, const std::string& name, int q_chan
 
 void CrossAttention::forward_into(Context& ctx, const Tensor& out, const Tensor& x,
                                   const Tensor& context, int B, int Tq, int Tk, float beta) {
+    ProfileScope scope(ctx, label_);
     const int C = q_channels_;
     const Tensor q = q_.forward(ctx, x, B * Tq);
     const Tensor kv = kv_.forward(ctx, context, B * Tk);
@@ -120,6 +126,7 @@ void CrossAttention::forward_into(Context& ctx, const Tensor& out, const Tensor&
 void CrossAttention::backward(Context& ctx, const Tensor& d_x, const Tensor& d_context,
                               const Tensor& d_out, const Tensor& x, const Tensor& context, int B,
                               int Tq, int Tk, bool accumulate) {
+    ProfileScope scope(ctx, label_);
     const int C = q_channels_;
     const Tensor attn = store_.act(attn_, {B * Tq, C});
     const Tensor d_attn = store_.act(d_attn_, {B * Tq, C});

@@ -28,6 +28,7 @@ class SelfAttention {
 
   private:
     Store& store_;
+    std::string label_;
     int channels_;
     Linear qkv_, proj_;
     Store::Slot attn_, lse_, d_attn_, d_qkv_;
@@ -51,6 +52,7 @@ class CrossAttention {
 
   private:
     Store& store_;
+    std::string label_;
     int q_channels_, kv_channels_;
     Linear q_, kv_, proj_;
     Store::Slot attn_, lse_, d_attn_, d_q_, d_kv_;

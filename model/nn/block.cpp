@@ -1,6 +1,8 @@
 // Pre-LN transformer blocks (block.hpp).
 #include "model/nn/block.hpp"
 
+#include "runtime/profiler.hpp"
+
 #include "runtime/ops/elementwise.hpp"
 
 namespace gcray::nn {
@@ -12,6 +14,7 @@ Block::Block(Store& store, const std::string& name, int channels, int mlp_ratio,
       attn_(store, name + ".attn", channels, max_batch, max_len),
       norm2_(store, name + ".norm2", channels, max_batch * max_len),
       mlp_(store, name + ".mlp", channels, mlp_ratio * channels, max_batch * max_len) {
+    label_ = scope_label(name);
     const std::size_t n = static_cast<std::size_t>(max_batch) * max_len * channels;
     mid_ = store.activation(name + ".mid", n);
     out_ = store.activation(name + ".out", n);
@@ -19,6 +22,7 @@ Block::Block(Store& store, const std::string& name, int channels, int mlp_ratio,
 }
 
 Tensor Block::forward(Context& ctx, const Tensor& x, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T;
     const Tensor mid = store_.act(mid_, {rows, channels_});
     const Tensor out = store_.act(out_, {rows, channels_});
@@ -30,6 +34,7 @@ Tensor Block::forward(Context& ctx, const Tensor& x, int B, int T) {
 }
 
 void Block::backward(Context& ctx, const Tensor& d_res, const Tensor& x, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T;
     const long n = static_cast<long>(rows) * channels_;
     const Tensor mid = store_.act(mid_, {rows, channels_});
@@ -54,6 +59,7 @@ CrossBlock::CrossBlock(Store& store, const std::string& name, int channels, int 
       attn_(store, name + ".attn", channels, context_channels, max_batch, max_len, max_context_len),
       norm2_(store, name + ".norm2", channels, max_batch * max_len),
       mlp_(store, name + ".mlp", channels, mlp_ratio * channels, max_batch * max_len) {
+    label_ = scope_label(name);
     const std::size_t n = static_cast<std::size_t>(max_batch) * max_len * channels;
     mid_ = store.activation(name + ".mid", n);
     out_ = store.activation(name + ".out", n);
@@ -64,6 +70,7 @@ CrossBlock::CrossBlock(Store& store, const std::string& name, int channels, int 
 
 Tensor CrossBlock::forward(Context& ctx, const Tensor& x, const Tensor& context, int B, int T,
                            int Tk) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T;
     const Tensor mid = store_.act(mid_, {rows, channels_});
     const Tensor out = store_.act(out_, {rows, channels_});
@@ -77,6 +84,7 @@ Tensor CrossBlock::forward(Context& ctx, const Tensor& x, const Tensor& context,
 
 void CrossBlock::backward(Context& ctx, const Tensor& d_res, const Tensor& d_context,
                           const Tensor& x, const Tensor& context, int B, int T, int Tk) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, ctx_rows = B * Tk;
     const long n = static_cast<long>(rows) * channels_;
     const Tensor mid = store_.act(mid_, {rows, channels_});

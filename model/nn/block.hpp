@@ -27,6 +27,7 @@ class Block {
 
   private:
     Store& store_;
+    std::string label_;
     int channels_;
     LayerNorm norm1_;
     SelfAttention attn_;
@@ -50,6 +51,7 @@ class CrossBlock {
 
   private:
     Store& store_;
+    std::string label_;
     int channels_, context_channels_;
     LayerNorm norm_q_, norm_kv_;
     CrossAttention attn_;

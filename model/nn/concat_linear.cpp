@@ -4,6 +4,7 @@
 #include "runtime/error.hpp"
 #include "runtime/ops/gemm.hpp"
 #include "runtime/ops/reduce.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::nn {
 
@@ -48,6 +49,7 @@ ops::GemmDesc piece_input_grad(int rows, int w, int in, int out) {
 ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<int> widths, int out,
                            int max_rows)
     : store_(store), name_(name), widths_(std::move(widths)), out_(out), max_rows_(max_rows) {
+    label_ = scope_label(name);
     if (widths_.empty())
         throw InvalidArgument("nn::ConcatLinear '" + name + "': no inputs");
     for (int w : widths_) {
@@ -71,6 +73,7 @@ ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<in
 }
 
 Tensor ConcatLinear::forward(Context& ctx, const std::vector<Tensor>& x, int rows) {
+    ProfileScope scope(ctx, label_);
     if (x.size() != widths_.size() || rows < 1 || rows > max_rows_)
         throw InvalidArgument("nn::ConcatLinear '" + name_ + "': " + std::to_string(x.size()) +
                               " inputs of " + std::to_string(rows) + " rows, planned for " +
@@ -93,6 +96,7 @@ Tensor ConcatLinear::forward(Context& ctx, const std::vector<Tensor>& x, int row
 
 void ConcatLinear::backward(Context& ctx, const std::vector<Tensor>& d_x, const Tensor& d_y,
                             const std::vector<Tensor>& x, int rows) {
+    ProfileScope scope(ctx, label_);
     const Tensor w = store_.param(weight_);
     const Tensor dw = store_.grad(weight_);
     ops::column_sum(ctx, store_.grad(bias_), d_y, rows, out_);

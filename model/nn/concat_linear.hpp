@@ -28,6 +28,7 @@ class ConcatLinear {
 
   private:
     Store& store_;
+    std::string label_;
     std::string name_;
     std::vector<int> widths_, offsets_;
     int in_ = 0, out_, max_rows_;

@@ -1,6 +1,8 @@
 // DiT blocks with adaLN-Zero (dit_block.hpp).
 #include "model/nn/dit_block.hpp"
 
+#include "runtime/profiler.hpp"
+
 #include "runtime/ops/elementwise.hpp"
 
 namespace gcray::nn {
@@ -23,6 +25,7 @@ DiTBlock::DiTBlock(Store& store, const std::string& name, int channels, int mlp_
       attn_(store, name + ".attn", channels, max_batch, max_len),
       norm2_(store, name + ".norm2", channels, max_batch * max_len, false),
       mlp_(store, name + ".mlp", channels, mlp_ratio * channels, max_batch * max_len) {
+    label_ = scope_label(name);
     const std::size_t n = static_cast<std::size_t>(max_batch) * max_len * channels;
     h1_ = store.activation(name + ".h1", n);
     a_ = store.activation(name + ".attn_out", n);
@@ -35,6 +38,7 @@ DiTBlock::DiTBlock(Store& store, const std::string& name, int channels, int mlp_
 }
 
 Tensor DiTBlock::forward(Context& ctx, const Tensor& x, const Tensor& c, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, C = channels_;
     const Tensor ada = ada_.forward(ctx, c, B);
     const Tensor h1 = store_.act(h1_, {rows, C}), a = store_.act(a_, {rows, C});
@@ -52,6 +56,7 @@ Tensor DiTBlock::forward(Context& ctx, const Tensor& x, const Tensor& c, int B, 
 
 void DiTBlock::backward(Context& ctx, const Tensor& d_res, const Tensor& d_c, const Tensor& x,
                         const Tensor& c, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, C = channels_;
     const long n = static_cast<long>(rows) * C;
     const Tensor ada = ada_.output(B);
@@ -89,6 +94,7 @@ DiTFinalLayer::DiTFinalLayer(Store& store, const std::string& name, int channels
       norm_(store, name + ".norm", channels, max_batch * max_len, false),
       linear_(store, name + ".linear", channels, out_channels, max_batch * max_len,
               LinearOptions{true, false, Init::zeros, Init::zeros}) {
+    label_ = scope_label(name);
     const std::size_t n = static_cast<std::size_t>(max_batch) * max_len * channels;
     h_ = store.activation(name + ".h", n);
     d_ada_ = store.shared("grad.dit_ada", static_cast<std::size_t>(max_batch) * 6 * channels);
@@ -96,6 +102,7 @@ DiTFinalLayer::DiTFinalLayer(Store& store, const std::string& name, int channels
 }
 
 Tensor DiTFinalLayer::forward(Context& ctx, const Tensor& x, const Tensor& c, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int C = channels_;
     const Tensor ada = ada_.forward(ctx, c, B);
     const Tensor h = store_.act(h_, {B * T, C});
@@ -106,6 +113,7 @@ Tensor DiTFinalLayer::forward(Context& ctx, const Tensor& x, const Tensor& c, in
 
 void DiTFinalLayer::backward(Context& ctx, const Tensor& d_x, const Tensor& d_c,
                              const Tensor& d_out, const Tensor& x, const Tensor& c, int B, int T) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * T, C = channels_;
     const Tensor ada = ada_.output(B);
     const Tensor d_ada = store_.act(d_ada_, {B, 2 * C});

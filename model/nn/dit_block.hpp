@@ -28,6 +28,7 @@ class DiTBlock {
 
   private:
     Store& store_;
+    std::string label_;
     int channels_;
     Linear ada_;
     LayerNorm norm1_;
@@ -53,6 +54,7 @@ class DiTFinalLayer {
 
   private:
     Store& store_;
+    std::string label_;
     int channels_, out_channels_;
     Linear ada_;
     LayerNorm norm_;

@@ -5,6 +5,7 @@
 #include "runtime/ops/activation.hpp"
 #include "runtime/ops/elementwise.hpp"
 #include "runtime/ops/rows.hpp"
+#include "runtime/profiler.hpp"
 
 #include <cmath>
 
@@ -51,6 +52,7 @@ PatchEmbedding::PatchEmbedding(Store& store, const std::string& proj_name,
     : store_(store), width_(width), tokens_per_view_(grid * grid), max_batch_(max_batch),
       max_views_(max_views),
       proj_(store, proj_name, in, width, max_batch * max_views * grid * grid) {
+    label_ = scope_label("patch_embed");
     view_embed_ = store.parameter(view_name, {2, width}, Init::normal_002, Group::no_decay);
     pos_ = store.constant("const.sincos." + std::to_string(grid) + "." + std::to_string(width),
                           sincos_2d_positions(grid, width));
@@ -69,6 +71,7 @@ PatchEmbedding::PatchEmbedding(Store& store, const std::string& proj_name,
 }
 
 Tensor PatchEmbedding::forward(Context& ctx, const Tensor& patches, int B, int N) {
+    ProfileScope scope(ctx, label_);
     if (B < 1 || B > max_batch_ || N < 1 || N > max_views_)
         throw InvalidArgument("nn::PatchEmbedding: batch " + std::to_string(B) + " x " +
                               std::to_string(N) + " views exceeds the plan");
@@ -86,6 +89,7 @@ Tensor PatchEmbedding::forward(Context& ctx, const Tensor& patches, int B, int N
 
 void PatchEmbedding::backward(Context& ctx, const Tensor* d_patches, const Tensor& d_tokens,
                               const Tensor& patches, int B, int N) {
+    ProfileScope scope(ctx, label_);
     const int rows = B * N * tokens_per_view_;
     ops::scatter_add_rows(ctx, store_.grad(view_embed_, {2, width_}), d_tokens,
                           store_.act(view_index_[N - 1], {rows}), rows, 2, width_);
@@ -99,6 +103,7 @@ TimestepEmbedding::TimestepEmbedding(Store& store, const std::string& name, int 
            LinearOptions{true, false, Init::normal_002, Init::zeros}),
       fc2_(store, name + ".fc2", width, width, max_batch,
            LinearOptions{true, false, Init::normal_002, Init::zeros}) {
+    label_ = scope_label(name);
     table_ =
         store.constant("const.timesteps." + std::to_string(steps) + "." + std::to_string(width),
                        timestep_frequencies(steps, width));
@@ -111,6 +116,7 @@ TimestepEmbedding::TimestepEmbedding(Store& store, const std::string& name, int 
 }
 
 Tensor TimestepEmbedding::forward(Context& ctx, const Tensor& t, int B) {
+    ProfileScope scope(ctx, label_);
     const long n = static_cast<long>(B) * width_;
     const Tensor freq = store_.act(freq_, {B, width_});
     ops::gather_rows(ctx, freq, t, store_.act(table_, {steps_, width_}), B, steps_, width_);
@@ -124,6 +130,7 @@ Tensor TimestepEmbedding::forward(Context& ctx, const Tensor& t, int B) {
 }
 
 void TimestepEmbedding::backward(Context& ctx, const Tensor& d_c, int B) {
+    ProfileScope scope(ctx, label_);
     const long n = static_cast<long>(B) * width_;
     const Tensor d_all = store_.act(d_h_, {2 * B, width_});
     const Tensor d_temb = d_all.rows(0, B), d_h1 = d_all.rows(B, B);

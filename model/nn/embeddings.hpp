@@ -37,6 +37,7 @@ class PatchEmbedding {
 
   private:
     Store& store_;
+    std::string label_;
     int width_, tokens_per_view_, max_batch_, max_views_;
     Linear proj_;
     Store::Slot view_embed_, pos_, marker_, out_;
@@ -58,6 +59,7 @@ class TimestepEmbedding {
 
   private:
     Store& store_;
+    std::string label_;
     int width_, steps_;
     Linear fc1_, fc2_;
     Store::Slot table_, freq_, h1_, temb_, c_, d_h_;

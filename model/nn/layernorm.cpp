@@ -3,11 +3,13 @@
 
 #include "runtime/error.hpp"
 #include "runtime/ops/layernorm.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::nn {
 
 LayerNorm::LayerNorm(Store& store, const std::string& name, int channels, int max_rows, bool affine)
     : store_(store), name_(name), channels_(channels), max_rows_(max_rows), affine_(affine) {
+    label_ = scope_label(name);
     if (channels < 1 || max_rows < 1)
         throw InvalidArgument("nn::LayerNorm '" + name + "': sizes must be positive");
     if (affine) {
@@ -34,6 +36,7 @@ Tensor LayerNorm::output(int rows) const {
 }
 
 Tensor LayerNorm::forward(Context& ctx, const Tensor& x, int rows) {
+    ProfileScope scope(ctx, label_);
     if (rows < 1 || rows > max_rows_)
         throw InvalidArgument("nn::LayerNorm '" + name_ + "': " + std::to_string(rows) +
                               " rows, planned for 1.." + std::to_string(max_rows_));
@@ -47,6 +50,7 @@ Tensor LayerNorm::forward(Context& ctx, const Tensor& x, int rows) {
 
 void LayerNorm::backward(Context& ctx, const Tensor& d_x, const Tensor& d_y, const Tensor& x,
                          int rows) {
+    ProfileScope scope(ctx, label_);
     if (rows < 1 || rows > max_rows_)
         throw InvalidArgument("nn::LayerNorm '" + name_ + "': backward of " + std::to_string(rows) +
                               " rows, planned for 1.." + std::to_string(max_rows_));

@@ -25,6 +25,7 @@ class LayerNorm {
 
   private:
     Store& store_;
+    std::string label_;
     std::string name_;
     int channels_, max_rows_;
     bool affine_;

@@ -5,6 +5,7 @@
 #include "runtime/ops/activation.hpp"
 #include "runtime/ops/gemm.hpp"
 #include "runtime/ops/reduce.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::nn {
 
@@ -42,6 +43,7 @@ ops::GemmDesc input_grad_desc(int rows, int in, int out) {
 Linear::Linear(Store& store, const std::string& name, int in, int out, int max_rows,
                LinearOptions options)
     : store_(store), name_(name), in_(in), out_(out), max_rows_(max_rows), options_(options) {
+    label_ = scope_label(name);
     if (in < 1 || out < 1 || max_rows < 1)
         throw InvalidArgument("nn::Linear '" + name + "': sizes must be positive");
     if (options.gelu && !options.bias)
@@ -75,6 +77,7 @@ Tensor Linear::forward(Context& ctx, const Tensor& x, int rows) {
 }
 
 void Linear::forward_into(Context& ctx, const Tensor& out, const Tensor& x, int rows, float beta) {
+    ProfileScope scope(ctx, label_);
     if (rows < 1 || rows > max_rows_)
         throw InvalidArgument("nn::Linear '" + name_ + "': " + std::to_string(rows) +
                               " rows, planned for 1.." + std::to_string(max_rows_));
@@ -94,6 +97,7 @@ void Linear::forward_into(Context& ctx, const Tensor& out, const Tensor& x, int 
 
 void Linear::backward(Context& ctx, const Tensor* d_x, const Tensor& d_y, const Tensor& x, int rows,
                       bool accumulate_dx) {
+    ProfileScope scope(ctx, label_);
     if (rows < 1 || rows > max_rows_)
         throw InvalidArgument("nn::Linear '" + name_ + "': backward of " + std::to_string(rows) +
                               " rows, planned for 1.." + std::to_string(max_rows_));

@@ -42,6 +42,7 @@ class Linear {
 
   private:
     Store& store_;
+    std::string label_;
     std::string name_;
     int in_, out_, max_rows_;
     LinearOptions options_;

@@ -26,6 +26,7 @@ class Mlp {
 
   private:
     Store& store_;
+    std::string label_;
     int hidden_;
     Linear fc1_, fc2_;
     Store::Slot d_hidden_;

@@ -2,6 +2,7 @@
 #include "model/nn/optimizer.hpp"
 
 #include "runtime/ops/reduce.hpp"
+#include "runtime/profiler.hpp"
 
 namespace gcray::nn {
 
@@ -16,6 +17,7 @@ Tensor AdamW::grad_norm_squared() const {
 }
 
 void AdamW::step(Context& ctx, const AdamWSettings& s, int step) {
+    ProfileScope scope(ctx, "optimizer");
     const Tensor sumsq = store_.act(sumsq_, {1}), factor = store_.act(factor_, {1});
     ops::AdamWConfig c;
     c.lr = s.lr;

@@ -27,6 +27,18 @@ std::uint64_t name_hash(const std::string& s) {
 
 } // namespace
 
+std::string scope_label(const std::string& name) {
+    const std::size_t last = name.rfind('.');
+    if (last == std::string::npos)
+        return name;
+    const std::string tail = name.substr(last + 1);
+    const bool index = !tail.empty() && tail.find_first_not_of("0123456789") == std::string::npos;
+    if (!index)
+        return tail;
+    const std::size_t prev = last == 0 ? std::string::npos : name.rfind('.', last - 1);
+    return prev == std::string::npos ? name : name.substr(prev + 1);
+}
+
 Store::Store(Context& ctx) : ctx_(ctx) {}
 
 void Store::require_planning(const char* what) const {

@@ -39,6 +39,11 @@ struct CheckpointEntry {
     bool transposed = false; // stored as shape[1] x shape[0] row-major in the slot
 };
 
+// The profiler scope a layer named `name` opens (runtime/profiler.hpp): its last component, or the
+// last two when the last is an index ("encoder.blocks.3" -> "blocks.3", "....attn.qkv" -> "qkv"),
+// so that scopes nest into paths like forward.encoder.blocks.3.attn.qkv.
+std::string scope_label(const std::string& name);
+
 class Store {
   public:
     struct Slot {
