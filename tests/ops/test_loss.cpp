@@ -405,7 +405,7 @@ TEST_P(EikonalLoss, ForwardAndBackwardMatchHost) {
 TEST_P(EikonalLoss, RepeatedRunsAreBitIdentical) {
     Context& ctx = test::context();
     const ops::LossParams p = config_params(GetParam());
-    const std::size_t n = 300007;
+    const std::size_t n = 65537; // 393222 samples: many chunks under every tunable set
     const float h = 0.005f;
     const Floats s = eikonal_samples(n, h, 71);
     Tensor ts = test::upload(ctx, s), ws = eikonal_workspace(ctx, p), d = test::upload(ctx, {0.5f});
