@@ -1,7 +1,9 @@
 // Self-check of kernels/layout.cl: patchify of 2 images 24x40x3 in 8x8 patches and back (exact),
 // and the bilinear resampling 5 -> 13 of 3 planes with 4 channels and its adjoint, against
-// double-precision host formulas (max abs error).
+// double-precision host formulas (max abs error); and the 3x3 unfolding (im2col) of 2 images
+// 9x7x3 times a [5, 27] weight through GEMM against a direct convolution (max abs error).
 #include "examples/gcray/selfcheck.hpp"
+#include "runtime/ops/gemm.hpp"
 #include "runtime/ops/layout.hpp"
 
 #include <cmath>
@@ -84,7 +86,53 @@ SelfCheckResult check_layout(Context& ctx) {
     return r;
 }
 
+SelfCheckResult check_im2col(Context& ctx) {
+    const int N = 2, H = 9, W = 7, C = 3, Cout = 5, rows = N * H * W;
+    std::vector<float> img(static_cast<std::size_t>(rows * C)), w(Cout * C * 9);
+    for (std::size_t i = 0; i < img.size(); ++i)
+        img[i] = std::sin(0.23f * static_cast<float>(i) + 0.1f);
+    for (std::size_t i = 0; i < w.size(); ++i)
+        w[i] = std::cos(0.41f * static_cast<float>(i));
+    Tensor ti = ctx.tensor({rows * C}), tw = ctx.tensor({Cout, 9 * C});
+    Tensor cols = ctx.tensor({rows, 9 * C}), out = ctx.tensor({rows, Cout});
+    ctx.write(ti, img);
+    ctx.write(tw, w);
+    ops::im2col3x3(ctx, {N, H, W, C}, cols, ti);
+    ops::GemmDesc g;
+    g.M = rows;
+    g.N = Cout;
+    g.K = 9 * C;
+    g.trans_b = true; // the Conv2d weight [Cout, C, 3, 3] as [Cout, 9 C]
+    ops::gemm(ctx, g, out, cols, tw);
+    const auto got_cols = ctx.read<float>(cols), got = ctx.read<float>(out);
+    SelfCheckResult r;
+    for (int row = 0; row < rows; ++row) {
+        const int x = row % W, y = (row / W) % H, n = row / (W * H);
+        std::vector<double> acc(Cout, 0.0);
+        for (int c = 0; c < C; ++c)
+            for (int k = 0; k < 9; ++k) {
+                const int yy = y + k / 3 - 1, xx = x + k % 3 - 1;
+                const bool inside = yy >= 0 && yy < H && xx >= 0 && xx < W;
+                const double v =
+                    inside ? img[static_cast<std::size_t>(((n * H + yy) * W + xx) * C + c)] : 0.0;
+                r.error = std::fmax(
+                    r.error,
+                    std::fabs(got_cols[static_cast<std::size_t>(row * 9 * C + c * 9 + k)] - v));
+                for (int o = 0; o < Cout; ++o)
+                    acc[static_cast<std::size_t>(o)] +=
+                        w[static_cast<std::size_t>((o * C + c) * 9 + k)] * v;
+            }
+        for (int o = 0; o < Cout; ++o)
+            r.error = std::fmax(r.error, std::fabs(got[static_cast<std::size_t>(row * Cout + o)] -
+                                                   acc[static_cast<std::size_t>(o)]));
+    }
+    r.tolerance = 1e-5;
+    r.detail = "im2col3x3 2x9x7x3, conv 3->5 via gemm";
+    return r;
+}
+
 const bool registered = register_selfcheck({"layout", check_layout});
+const bool registered_im2col = register_selfcheck({"im2col", check_im2col});
 
 } // namespace
 } // namespace gcray::cli
