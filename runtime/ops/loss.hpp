@@ -79,7 +79,8 @@ std::size_t eikonal_loss_workspace_elements(const LossParams& params);
 // g_ik = (sdf6[i, 2k] - sdf6[i, 2k + 1]) / (2h) (computed as a product with 1 / (2h)): F at the
 // points of eikonal_points() in its order. n = 0 gives 0 (no points is no loss). Deterministic like
 // masked_abs_mean (it is that mean with weights 1: same tunables, chunking and finish; the
-// workspace also keeps the point count). out, workspace and sdf6 must not overlap.
+// workspace also keeps the point count, a float sum that is exact below 2^24 points). out,
+// workspace and sdf6 must not overlap.
 // n < 0: sdf6.numel() / 6.
 void eikonal_loss(Context& ctx, const Tensor& out, // [1]
                   const Tensor& workspace,         // eikonal_loss_workspace_elements()
