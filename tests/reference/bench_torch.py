@@ -67,6 +67,9 @@ def main(argv=None):
     ap.add_argument("--eik-points", type=int, default=256, help="E per scene")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-inference", action="store_true")
+    ap.add_argument("--only", choices=("all", "train", "infer"), default="all",
+                    help="train: the training step alone; infer: the denoiser, reverse step and "
+                         "inference alone")
     args = ap.parse_args(argv)
 
     torch.set_num_threads(args.threads)
@@ -105,7 +108,11 @@ def main(argv=None):
         "sdf_points": args.sdf_points, "eik_points": args.eik_points,
         "repeats": args.repeats, "warmup": args.warmup,
     }
-    out["train_step"] = summary(timed(train_step, args.repeats, args.warmup), b)
+    if args.only in ("all", "train"):
+        out["train_step"] = summary(timed(train_step, args.repeats, args.warmup), b)
+    if args.only == "train":
+        print(json.dumps(out))
+        return 0
 
     side = cfg["model"]["image_size"] // cfg["model"]["patch"]
     m = n * side * side
@@ -126,10 +133,11 @@ def main(argv=None):
 
         def reverse_step():
             _, r0_hat = ref.denoise_step(model, r_t, t, f_i, planes, ndc, schedule)
+            r0_hat = ref.project_rays(r0_hat)
             c0 = schedule.take(schedule.post_c0, t, torch.float32)
             ct = schedule.take(schedule.post_ct, t, torch.float32)
             sd = torch.sqrt(schedule.take(schedule.post_var, t, torch.float32))
-            ref.project_rays(c0 * r0_hat + ct * r_t + sd * torch.randn(b, m, 7, generator=g))
+            return c0 * r0_hat + ct * r_t + sd * torch.randn(b, m, 7, generator=g)
 
         out["denoiser_forward"] = summary(timed(denoiser_forward, args.repeats, args.warmup), b)
         out["reverse_step"] = summary(timed(reverse_step, args.repeats, args.warmup), b)
@@ -138,7 +146,8 @@ def main(argv=None):
         images = batch["images"][:1].expand(args.infer_batch, -1, -1, -1, -1).contiguous()
 
         def inference():
-            ref.sample(model, images, generator=g, schedule=schedule)
+            with torch.no_grad():
+                ref.sample(model, images, generator=g, schedule=schedule)
 
         out["inference"] = summary(timed(inference, args.repeats, args.warmup), args.infer_batch)
         out["inference"]["steps"] = schedule.steps

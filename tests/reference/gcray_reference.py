@@ -709,10 +709,11 @@ def denoise_step(model, r_t, t, f_i, planes, ndc, schedule):
 
 @torch.no_grad()
 def sample(model, images, generator=None, schedule=None, project=True):
-    """DDPM ancestral sampling of the rays of images [B, N, I, I, 3]: the encoder and triplane
-    once, then T reverse steps R_{t-1} ~ q(R_{t-1} | R_t, R0_hat) (mean, variance beta-tilde;
-    the last step returns R0_hat), each recomputing the endpoint conditioning. Returns
-    (rays [B, M, 7], planes)."""
+    """DDPM ancestral sampling of the rays of images [B, N, I, I, 3] (docs/model.md
+    "Sampling"): the encoder and triplane once, then T reverse steps, each recomputing the
+    endpoint conditioning; R0_hat is projected onto the ray manifold (unit v, m orthogonal to
+    v) before it enters R_{t-1} ~ q(R_{t-1} | R_t, R0_hat) (mean, variance beta-tilde); the
+    last step returns the projected R0_hat. Returns (rays [B, M, 7], planes)."""
     cfg = model.cfg
     schedule = schedule or Schedule(cfg)
     dtype = model_dtype(model)
@@ -727,6 +728,8 @@ def sample(model, images, generator=None, schedule=None, project=True):
     for step in range(schedule.steps - 1, -1, -1):
         t = torch.full((b,), step, dtype=torch.long)
         _, r0_hat = denoise_step(model, r, t, f_i, planes, ndc, schedule)
+        if project:
+            r0_hat = project_rays(r0_hat)
         if step > 0:
             c0 = schedule.take(schedule.post_c0, t, dtype)
             ct = schedule.take(schedule.post_ct, t, dtype)
@@ -734,8 +737,6 @@ def sample(model, images, generator=None, schedule=None, project=True):
             r = c0 * r0_hat + ct * r + sd * torch.randn(b, m, 7, generator=generator, dtype=dtype)
         else:
             r = r0_hat
-        if project:
-            r = project_rays(r)
     return r, planes
 
 
