@@ -122,6 +122,7 @@ if(TARGET gcray_io)
   endfunction()
   gcray_reference_case(tiny_x0 tiny.toml --scenes 2 --views 3)
   gcray_reference_case(tiny_eps tiny.toml --scenes 2 --views 2 --prediction eps --seed 4)
+  gcray_reference_case(tiny_stem tiny.toml --scenes 2 --views 2 --conv-stem 5 --seed 6)
   gcray_reference_case(default default.toml --scenes 2 --views 3 --sdf-points 64 --eik-points 32
                        --eik-step 0.05)
 endif()

@@ -28,6 +28,7 @@ class Encoder {
 
   private:
     Tensor embed_output(int rows) const;
+    int channels() const { return stem_channels_ > 0 ? stem_channels_ : 3; }
     nn::Store& store_;
     int image_, patch_, grid_, tokens_, width_, stem_channels_, max_batch_, max_views_;
     std::unique_ptr<nn::Linear> stem_; // the 3x3 convolution as a GEMM over im2col columns

@@ -48,7 +48,8 @@ Linear::Linear(Store& store, const std::string& name, int in, int out, int max_r
         throw InvalidArgument("nn::Linear '" + name + "': sizes must be positive");
     if (options.gelu && !options.bias)
         throw InvalidArgument("nn::Linear '" + name + "': the GELU epilogue needs a bias");
-    weight_ = store.parameter(name + ".weight", {out, in}, options.weight_init, Group::decay);
+    weight_ = store.parameter(name + ".weight", {out, in}, options.weight_init, Group::decay, 0, 0,
+                              options.checkpoint_weight_shape);
     if (options.bias)
         bias_ = store.parameter(name + ".bias", {out}, options.bias_init, Group::no_decay);
     const std::size_t out_elems = static_cast<std::size_t>(max_rows) * out;

@@ -13,6 +13,8 @@ struct LinearOptions {
     bool gelu = false; // y = GELU(x W^T + b); the pre-activation is saved
     Init weight_init = Init::xavier_uniform;
     Init bias_init = Init::zeros;
+    Shape checkpoint_weight_shape =
+        {}; // e.g. a 3x3 convolution's [out, in, 3, 3]; empty: [out, in]
 };
 
 class Linear {

@@ -53,7 +53,7 @@ void Store::require_allocated(const char* what) const {
 }
 
 Store::Slot Store::parameter(const std::string& name, Shape shape, Init init, Group group,
-                             int fan_in, int fan_out) {
+                             int fan_in, int fan_out, Shape checkpoint_shape) {
     require_planning("parameter");
     if (fan_in == 0 && shape.size() == 2)
         fan_in = static_cast<int>(shape[1]);
@@ -64,7 +64,13 @@ Store::Slot Store::parameter(const std::string& name, Shape shape, Init init, Gr
     params_[s.index].init = init;
     params_[s.index].fan_in = fan_in;
     params_[s.index].fan_out = fan_out;
-    add_checkpoint_entry({name, std::move(shape), s.index, 0, false});
+    if (!checkpoint_shape.empty() && shape_numel(checkpoint_shape) != shape_numel(shape))
+        throw InvalidArgument("nn::Store: parameter '" + name + "': checkpoint shape " +
+                              shape_string(checkpoint_shape) + " does not hold " +
+                              shape_string(shape));
+    add_checkpoint_entry({name,
+                          checkpoint_shape.empty() ? std::move(shape) : std::move(checkpoint_shape),
+                          s.index, 0, false});
     return s;
 }
 

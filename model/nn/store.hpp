@@ -56,9 +56,10 @@ class Store {
 
     // ---- planning (before allocate) ----
     // A parameter with its PyTorch name and shape (also its checkpoint entry). fan_in/fan_out are
-    // the Xavier fans (0: taken from a 2-D shape as [out, in]).
+    // the Xavier fans (0: taken from a 2-D shape as [out, in]). checkpoint_shape: the shape the
+    // checkpoint gives the same elements (a convolution's [out, in, kh, kw]); empty = shape.
     Slot parameter(const std::string& name, Shape shape, Init init, Group group, int fan_in = 0,
-                   int fan_out = 0);
+                   int fan_out = 0, Shape checkpoint_shape = {});
     // A parameter slot of `elements` that the caller describes by checkpoint entries itself
     // (add_checkpoint_entry) and initialises with init_parameter().
     Slot parameter_block(const std::string& name, std::size_t elements, Group group);

@@ -101,18 +101,27 @@ void check_gradients(const ModelConfig& c, std::uint32_t seed) {
             const std::size_t elem = slot.offset() + e.offset + k;
             const Tensor one = st.params_flat().slice(elem - base, {1});
             const float v = ctx.read<float>(one)[0];
-            ctx.write(one, std::vector<float>{v + static_cast<float>(h)});
-            const double up = total_loss(ctx, net, s);
-            ctx.write(one, std::vector<float>{v - static_cast<float>(h)});
-            const double down = total_loss(ctx, net, s);
-            ctx.write(one, std::vector<float>{v});
-            const double step = static_cast<double>(v + static_cast<float>(h)) -
-                                static_cast<double>(v - static_cast<float>(h));
-            const double fd = (up - down) / step, an = grads[elem - base];
-            const double err = std::abs(an - fd);
-            // f32 rounding of the two losses, divided by the step, bounds what FD can resolve.
-            const double noise = 8 * 6e-8 * std::max(std::abs(up), std::abs(down)) / step;
-            const double tol = 2e-2 * std::max(scale, 1e-3) + 3e-2 * std::abs(fd) + noise;
+            const double an = grads[elem - base];
+            // The L1 terms and the lookup's texel borders are kinks: a step that crosses one
+            // misleads the difference quotient, so a mismatch is retried with 4x and 16x smaller
+            // steps.
+            double err = 0, tol = 0, fd = 0;
+            for (double step_size : {h, h / 4, h / 16}) {
+                ctx.write(one, std::vector<float>{v + static_cast<float>(step_size)});
+                const double up = total_loss(ctx, net, s);
+                ctx.write(one, std::vector<float>{v - static_cast<float>(step_size)});
+                const double down = total_loss(ctx, net, s);
+                ctx.write(one, std::vector<float>{v});
+                const double step = static_cast<double>(v + static_cast<float>(step_size)) -
+                                    static_cast<double>(v - static_cast<float>(step_size));
+                fd = (up - down) / step;
+                err = std::abs(an - fd);
+                // f32 rounding of the two losses, divided by the step, bounds what FD resolves.
+                const double noise = 8 * 6e-8 * std::max(std::abs(up), std::abs(down)) / step;
+                tol = 2e-2 * std::max(scale, 1e-3) + 3e-2 * std::abs(fd) + noise;
+                if (err <= tol)
+                    break;
+            }
             worst = std::max(worst, err / std::max(scale, 1e-3));
             EXPECT_LE(err, tol) << e.name << "[" << k << "]: backward " << an
                                 << ", finite differences " << fd << " (tensor max |grad| " << scale
@@ -133,6 +142,12 @@ TEST(GCRayNet, GradientsMatchFiniteDifferencesEpsSumReduce) {
     c.denoiser.prediction = "eps";
     c.sdf.reduce = "sum";
     check_gradients(c, 12);
+}
+
+TEST(GCRayNet, GradientsMatchFiniteDifferencesConvStem) {
+    ModelConfig c = tiny();
+    c.encoder.conv_stem = 5;
+    check_gradients(c, 13);
 }
 
 TEST(GCRayNet, ConditionSwitches) {

@@ -5,6 +5,7 @@
 //
 //   reference_dump --config configs/tiny.toml --out DIR [--scenes B] [--views N] [--sdf-points Q]
 //                  [--eik-points E] [--seed S] [--eik-step H] [--prediction x0|eps]
+//                  [--conv-stem CS]
 #include "io/checkpoint.hpp"
 #include "model/net/batch.hpp"
 #include "runtime/ops/elementwise.hpp"
@@ -28,6 +29,7 @@ int run(int argc, char** argv) {
     int B = 2, N = 2, Q = 24, E = 16;
     std::uint64_t seed = 1;
     float eik_step = 0;
+    int conv_stem = -1;
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
         auto next = [&]() -> std::string {
@@ -53,10 +55,12 @@ int run(int argc, char** argv) {
             eik_step = std::stof(next());
         else if (a == "--prediction")
             prediction = next();
+        else if (a == "--conv-stem")
+            conv_stem = std::stoi(next());
         else if (a == "--help") {
             std::puts("reference_dump --config FILE --out DIR [--scenes B] [--views N] "
                       "[--sdf-points Q] [--eik-points E] [--seed S] [--eik-step H] "
-                      "[--prediction x0|eps]");
+                      "[--prediction x0|eps] [--conv-stem CS]");
             return 0;
         } else
             throw InvalidArgument("reference_dump: unknown argument " + a);
@@ -68,6 +72,8 @@ int run(int argc, char** argv) {
         c.loss.eik_step = eik_step;
     if (!prediction.empty())
         c.denoiser.prediction = prediction;
+    if (conv_stem >= 0)
+        c.encoder.conv_stem = conv_stem;
     std::filesystem::create_directories(out_dir);
 
     Context ctx;
