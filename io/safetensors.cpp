@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <numeric>
@@ -30,6 +31,13 @@ constexpr const char* kDtypes = "F32, F16, F64, I32, I64, U8";
 
 std::string in_quotes(const std::string& s) {
     return "\"" + s + "\"";
+}
+
+// Enough digits to tell the value apart, without std::to_string's 300 digits for 1e300.
+std::string number_text(double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", x);
+    return buf;
 }
 
 std::string shape_text(const std::vector<std::int64_t>& shape) {
@@ -277,10 +285,8 @@ std::uint16_t f32_to_f16(float f) {
 }
 
 const SafeTensorInfo* SafeTensorsFile::find(const std::string& name) const {
-    for (const SafeTensorInfo& t : tensors_)
-        if (t.name == name)
-            return &t;
-    return nullptr;
+    const auto it = index_.find(name);
+    return it == index_.end() ? nullptr : &tensors_[it->second];
 }
 
 const SafeTensorInfo& SafeTensorsFile::at(const std::string& name) const {
@@ -312,7 +318,7 @@ std::vector<float> SafeTensorsFile::read_f32(const std::string& name) const {
             std::memcpy(&d, p + 8 * i, 8);
             if (std::isfinite(d) && std::abs(d) > std::numeric_limits<float>::max())
                 throw InvalidArgument(source_ + ": tensor " + in_quotes(name) + ": F64 element " +
-                                      std::to_string(i) + " (" + std::to_string(d) +
+                                      std::to_string(i) + " (" + number_text(d) +
                                       ") is beyond the f32 range");
             out[i] = static_cast<float>(d); // rounds to nearest
         }
@@ -376,6 +382,8 @@ SafeTensorsFile parse_safetensors(std::string bytes, const std::string& source_n
                 parse_entry(name, entry, source_name + ": tensor " + in_quotes(name)));
     }
     check_layout(file.tensors_, size - file.data_start_, source_name);
+    for (size_t i = 0; i < file.tensors_.size(); ++i)
+        file.index_.emplace(file.tensors_[i].name, i);
     return file;
 }
 
@@ -423,7 +431,7 @@ std::string safetensors_bytes(const std::vector<SafeTensorOut>& tensors,
                 const std::uint16_t h = f32_to_f16(x);
                 if (std::isfinite(x) && (h & 0x7fffu) == 0x7c00u)
                     throw InvalidArgument(where + ": element " + std::to_string(i) + " (" +
-                                          std::to_string(x) + ") is beyond the f16 range");
+                                          number_text(x) + ") is beyond the f16 range");
                 std::memcpy(&data[begin + 2 * i], &h, 2);
             }
         } else if (bytes > 0) {

@@ -59,6 +59,7 @@ class SafeTensorsFile {
     std::size_t data_start_ = 0;
     std::map<std::string, std::string> metadata_;
     std::vector<SafeTensorInfo> tensors_;
+    std::map<std::string, std::size_t> index_; // name -> position in tensors_
 };
 
 // Reads and validates a file. Every error is an InvalidArgument naming the file, the tensor where

@@ -140,8 +140,9 @@ TEST(SafeTensors, ConversionsRefuseWhatDoesNotFit) {
     const std::string bytes = safetensors_bytes(
         {{"big", "F64", {1}, &big}, {"wide", "I64", {1}, &wide}, {"x", "F32", {}, &x}}, {});
     const SafeTensorsFile f = parse_safetensors(bytes, "c.safetensors");
-    expect_invalid([&] { f.read_f32("big"); },
-                   {"c.safetensors: tensor \"big\"", "beyond the f32 range"});
+    expect_invalid(
+        [&] { f.read_f32("big"); },
+        {"c.safetensors: tensor \"big\": F64 element 0 (1e+300) is beyond the f32 range"});
     expect_invalid([&] { f.read_i32("wide"); },
                    {"c.safetensors: tensor \"wide\"", "element 0", "does not fit int32"});
     expect_invalid([&] { f.read_f32("wide"); }, {"tensor \"wide\"", "I64 is an integer type"});
@@ -179,7 +180,7 @@ TEST(SafeTensors, F16StorageKeepsHalfPrecision) {
         [&] {
             write_safetensors(dir.file("o.safetensors"), {{"big", "F32", {1}, &too_big}}, {}, true);
         },
-        {dir.file("o.safetensors"), "tensor \"big\"", "element 0", "beyond the f16 range"});
+        {dir.file("o.safetensors"), "tensor \"big\"", "element 0 (70000) is beyond the f16 range"});
 }
 
 TEST(SafeTensors, HalfConversionRoundsToNearestEven) {

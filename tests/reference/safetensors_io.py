@@ -73,7 +73,8 @@ def loads(data: bytes, source: str = "<bytes>"):
         raise FormatError(f"{source}: the header is not an object")
     body = memoryview(data)[8 + n:]
 
-    metadata = header.pop(METADATA, None) or {}
+    metadata = header.pop(METADATA, None)
+    metadata = {} if metadata is None else metadata
     if not isinstance(metadata, dict) or not all(isinstance(v, str) for v in metadata.values()):
         raise FormatError(f"{source}: {METADATA} is not an object of strings")
     tensors, ranges = {}, []
