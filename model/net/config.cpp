@@ -15,7 +15,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
-#include <string_view>
+#include <type_traits>
 
 namespace gcray::net {
 
