@@ -6,18 +6,20 @@
 
 namespace gcray::net {
 
+// The defaults are configs/default.toml: sized so that a batch-8 training step fits a 2-core CPU
+// (DESIGN.md §5's widths 128-256 are its starting point; see that file's header).
 struct EncoderConfig {
-    int width = 128;   // We, a multiple of 32 (head dim 32) and of 4 (2-D sin-cos positions)
-    int depth = 4;     // transformer blocks
+    int width = 64;    // We, a multiple of 32 (head dim 32) and of 4 (2-D sin-cos positions)
+    int depth = 3;     // transformer blocks
     int mlp_ratio = 4; // MLP hidden width = mlp_ratio * width
     int conv_stem = 0; // channels of a 3x3 convolution + GELU before the patch embedding; 0 = none
 };
 
 struct TriplaneConfig {
-    int width = 128;      // Wh, a multiple of 32
+    int width = 64;       // Wh, a multiple of 32
     int query_res = 8;    // Rq: 3 Rq^2 learned query tokens
     int cross_blocks = 1; // cross-attention blocks (queries attend to all image tokens)
-    int self_blocks = 2;  // self-attention blocks over the query tokens
+    int self_blocks = 1;  // self-attention blocks over the query tokens
     int mlp_ratio = 4;
     int channels = 16;   // C of each plane
     int resolution = 32; // R of the planes the SDF reads (>= query_res)
@@ -32,7 +34,7 @@ struct SdfConfig {
 };
 
 struct DenoiserConfig {
-    int width = 128; // Wd, a multiple of 32
+    int width = 64;  // Wd, a multiple of 32
     int depth = 4;   // DiT blocks
     int mlp_ratio = 4;
     std::string prediction = "x0"; // "x0" (R_0) or "eps"

@@ -140,7 +140,7 @@ TEST(NetConfig, DefaultsAreValidAndAnEmptyFileGivesThem) {
     const ModelConfig d;
     EXPECT_NO_THROW(validate(d));
     EXPECT_EQ(d.name, "default");
-    EXPECT_EQ(d.encoder.width, 128);
+    EXPECT_EQ(d.encoder.width, 64);
     EXPECT_EQ(d.sdf.reduce, "sum");
     expect_same(parse_config_toml("", "empty.toml"), d);
     // Empty tables are fine too.
