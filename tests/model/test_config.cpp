@@ -306,7 +306,7 @@ TEST(NetConfig, JsonIsReadableAndKeepsTheTables) {
     const std::string j = config_to_json(ModelConfig{});
     for (const char* part :
          {"\"model\":{\"name\":\"default\",\"image_size\":64,\"patch\":8,\"max_views\":8}",
-          "\"encoder\":{\"width\":128,", "\"lambda_eik\":0.1,", "\"beta_start\":0.0001,",
+          "\"encoder\":{\"width\":64,", "\"lambda_eik\":0.1,", "\"beta_start\":0.0001,",
           "\"sdf_condition\":true", "\"reduce\":\"sum\""})
         EXPECT_NE(j.find(part), std::string::npos) << part << " not in " << j;
 }
