@@ -1,50 +1,13 @@
 // Linear over concatenated inputs (concat_linear.hpp).
 #include "model/nn/concat_linear.hpp"
 
+#include "model/nn/linear_gemm.hpp"
 #include "runtime/error.hpp"
 #include "runtime/ops/gemm.hpp"
 #include "runtime/ops/reduce.hpp"
 #include "runtime/profiler.hpp"
 
 namespace gcray::nn {
-
-namespace {
-
-// y (+)= x_j W_j^T with W_j the column block [out, w] at column `col` of W [out, in].
-ops::GemmDesc piece_forward(int rows, int w, int in, int out, bool first) {
-    ops::GemmDesc d;
-    d.M = rows;
-    d.N = out;
-    d.K = w;
-    d.trans_b = true;
-    d.ldb = in;
-    d.beta = first ? 0.f : 1.f;
-    return d;
-}
-
-// dW_j [out, w] (ld in) += d_y^T x_j.
-ops::GemmDesc piece_weight_grad(int rows, int w, int in, int out) {
-    ops::GemmDesc d;
-    d.M = out;
-    d.N = w;
-    d.K = rows;
-    d.trans_a = true;
-    d.ldc = in;
-    d.beta = 1.f;
-    return d;
-}
-
-// d_x_j [rows, w] = d_y W_j.
-ops::GemmDesc piece_input_grad(int rows, int w, int in, int out) {
-    ops::GemmDesc d;
-    d.M = rows;
-    d.N = w;
-    d.K = out;
-    d.ldb = in;
-    return d;
-}
-
-} // namespace
 
 ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<int> widths, int out,
                            int max_rows)
@@ -64,11 +27,11 @@ ConcatLinear::ConcatLinear(Store& store, const std::string& name, std::vector<in
     const DeviceInfo& dev = store.context().device();
     for (int w : widths_) {
         store.need_workspace(
-            ops::gemm_workspace_elements(dev, piece_forward(max_rows, w, in_, out, false)));
+            ops::gemm_workspace_elements(dev, linear_forward_desc(max_rows, w, out, in_, 1.f)));
         store.need_workspace(
-            ops::gemm_workspace_elements(dev, piece_weight_grad(max_rows, w, in_, out)));
+            ops::gemm_workspace_elements(dev, linear_weight_grad_desc(max_rows, w, out, in_)));
         store.need_workspace(
-            ops::gemm_workspace_elements(dev, piece_input_grad(max_rows, w, in_, out)));
+            ops::gemm_workspace_elements(dev, linear_input_grad_desc(max_rows, w, out, in_)));
     }
 }
 
@@ -83,7 +46,7 @@ Tensor ConcatLinear::forward(Context& ctx, const std::vector<Tensor>& x, int row
     const Tensor w = store_.param(weight_);
     const Tensor b = store_.param(bias_);
     for (std::size_t j = 0; j < widths_.size(); ++j) {
-        ops::GemmDesc d = piece_forward(rows, widths_[j], in_, out_, j == 0);
+        ops::GemmDesc d = linear_forward_desc(rows, widths_[j], out_, in_, j == 0 ? 0.f : 1.f);
         if (j == 0)
             d.epilogue = ops::GemmEpilogue::bias;
         const Tensor ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), d));
@@ -102,11 +65,11 @@ void ConcatLinear::backward(Context& ctx, const std::vector<Tensor>& d_x, const 
     ops::column_sum(ctx, store_.grad(bias_), d_y, rows, out_);
     for (std::size_t j = 0; j < widths_.size(); ++j) {
         const auto rest = static_cast<std::int64_t>(w.numel() - offsets_[j]);
-        const ops::GemmDesc g = piece_weight_grad(rows, widths_[j], in_, out_);
+        const ops::GemmDesc g = linear_weight_grad_desc(rows, widths_[j], out_, in_);
         Tensor ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), g));
         ops::gemm(ctx, g, dw.slice(offsets_[j], {rest}), nullptr, &ws, d_y, x[j], nullptr);
         if (j < d_x.size() && d_x[j]) {
-            const ops::GemmDesc dx = piece_input_grad(rows, widths_[j], in_, out_);
+            const ops::GemmDesc dx = linear_input_grad_desc(rows, widths_[j], out_, in_);
             ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), dx));
             ops::gemm(ctx, dx, d_x[j], nullptr, &ws, d_y, w.slice(offsets_[j], {rest}), nullptr);
         }

@@ -1,6 +1,7 @@
 // Linear layer on ops::gemm (linear.hpp).
 #include "model/nn/linear.hpp"
 
+#include "model/nn/linear_gemm.hpp"
 #include "runtime/error.hpp"
 #include "runtime/ops/activation.hpp"
 #include "runtime/ops/gemm.hpp"
@@ -8,37 +9,6 @@
 #include "runtime/profiler.hpp"
 
 namespace gcray::nn {
-
-namespace {
-
-ops::GemmDesc forward_desc(int rows, int in, int out) {
-    ops::GemmDesc d;
-    d.M = rows;
-    d.N = out;
-    d.K = in;
-    d.trans_b = true; // W [out, in]
-    return d;
-}
-
-ops::GemmDesc weight_grad_desc(int rows, int in, int out) {
-    ops::GemmDesc d; // dW [out, in] += d_y^T [out, rows] x [rows, in]
-    d.M = out;
-    d.N = in;
-    d.K = rows;
-    d.trans_a = true;
-    d.beta = 1.f;
-    return d;
-}
-
-ops::GemmDesc input_grad_desc(int rows, int in, int out) {
-    ops::GemmDesc d; // d_x [rows, in] = d_y [rows, out] W [out, in]
-    d.M = rows;
-    d.N = in;
-    d.K = out;
-    return d;
-}
-
-} // namespace
 
 Linear::Linear(Store& store, const std::string& name, int in, int out, int max_rows,
                LinearOptions options)
@@ -59,9 +29,11 @@ Linear::Linear(Store& store, const std::string& name, int in, int out, int max_r
         d_pre_ = store.shared("grad.linear_pre", out_elems);
     }
     const DeviceInfo& dev = store.context().device();
-    store.need_workspace(ops::gemm_workspace_elements(dev, forward_desc(max_rows, in, out)));
-    store.need_workspace(ops::gemm_workspace_elements(dev, weight_grad_desc(max_rows, in, out)));
-    store.need_workspace(ops::gemm_workspace_elements(dev, input_grad_desc(max_rows, in, out)));
+    store.need_workspace(ops::gemm_workspace_elements(dev, linear_forward_desc(max_rows, in, out)));
+    store.need_workspace(
+        ops::gemm_workspace_elements(dev, linear_weight_grad_desc(max_rows, in, out)));
+    store.need_workspace(
+        ops::gemm_workspace_elements(dev, linear_input_grad_desc(max_rows, in, out)));
 }
 
 Tensor Linear::output(int rows) const {
@@ -84,8 +56,7 @@ void Linear::forward_into(Context& ctx, const Tensor& out, const Tensor& x, int 
                               " rows, planned for 1.." + std::to_string(max_rows_));
     if (options_.gelu && beta != 0.f)
         throw InvalidArgument("nn::Linear '" + name_ + "': cannot accumulate through GELU");
-    ops::GemmDesc d = forward_desc(rows, in_, out_);
-    d.beta = beta;
+    ops::GemmDesc d = linear_forward_desc(rows, in_, out_, 0, beta);
     d.epilogue = options_.gelu
                      ? ops::GemmEpilogue::bias_gelu
                      : (options_.bias ? ops::GemmEpilogue::bias : ops::GemmEpilogue::none);
@@ -108,14 +79,14 @@ void Linear::backward(Context& ctx, const Tensor* d_x, const Tensor& d_y, const 
         ops::gelu_backward(ctx, g, d_y, store_.act(pre_, {rows, out_}),
                            static_cast<long>(rows) * out_);
     }
-    const ops::GemmDesc dw = weight_grad_desc(rows, in_, out_);
+    const ops::GemmDesc dw = linear_weight_grad_desc(rows, in_, out_);
     Tensor ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), dw));
     ops::gemm(ctx, dw, store_.grad(weight_, {out_, in_}), nullptr, &ws, g, x, nullptr);
     if (options_.bias)
         ops::column_sum(ctx, store_.grad(bias_), g, rows, out_);
     if (d_x) {
-        ops::GemmDesc dx = input_grad_desc(rows, in_, out_);
-        dx.beta = accumulate_dx ? 1.f : 0.f;
+        const ops::GemmDesc dx =
+            linear_input_grad_desc(rows, in_, out_, 0, accumulate_dx ? 1.f : 0.f);
         ws = store_.workspace(ops::gemm_workspace_elements(ctx.device(), dx));
         ops::gemm(ctx, dx, *d_x, nullptr, &ws, g, weight(), nullptr);
     }

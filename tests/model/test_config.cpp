@@ -5,6 +5,8 @@
 
 #include "runtime/error.hpp"
 
+#include "tests/model/tiny_config.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -374,3 +376,15 @@ TEST(NetConfig, ShippedConfigsLoadAndValidate) {
         }
     EXPECT_GE(n, 2);
 }
+
+namespace gcray::test {
+namespace {
+
+TEST(NetConfig, TinyFileIsTheTestsTinyConfig) {
+    const net::ModelConfig file =
+        net::load_config_toml(std::string(GCRAY_SOURCE_DIR) + "/configs/tiny.toml");
+    EXPECT_EQ(net::config_to_json(file), net::config_to_json(tiny_config()));
+}
+
+} // namespace
+} // namespace gcray::test

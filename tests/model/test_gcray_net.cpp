@@ -5,6 +5,7 @@
 #include "model/net/gcray_net.hpp"
 #include "runtime/ops/elementwise.hpp"
 #include "runtime/step_io.hpp"
+#include "tests/model/tiny_config.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -20,31 +21,11 @@ using net::BatchSize;
 using net::GCRayNet;
 using net::ModelConfig;
 
-// configs/tiny.toml, in code so this test does not depend on the TOML reader.
+// configs/tiny.toml with a larger eikonal step (f32 central differences of F at h = 0.01 are
+// noisy against finite differences of the loss) and a stronger L_surf, so every term is felt.
 ModelConfig tiny() {
-    ModelConfig c;
-    c.name = "tiny";
-    c.image_size = 16;
-    c.patch = 8;
-    c.max_views = 3;
-    c.encoder = {32, 1, 2, 0};
-    c.triplane.width = 32;
-    c.triplane.query_res = 2;
-    c.triplane.cross_blocks = 1;
-    c.triplane.self_blocks = 1;
-    c.triplane.mlp_ratio = 2;
-    c.triplane.channels = 4;
-    c.triplane.resolution = 5;
-    c.triplane.bound = 1.5f;
-    c.sdf.hidden = 8;
-    c.sdf.layers = 2;
-    c.sdf.beta = 10.f;
-    c.sdf.reduce = "concat";
-    c.denoiser.width = 32;
-    c.denoiser.depth = 2;
-    c.denoiser.mlp_ratio = 2;
+    ModelConfig c = tiny_config();
     c.loss.eik_step = 0.05f;
-    c.loss.lambda_eik = 0.1f;
     c.loss.lambda_surf = 0.5f;
     return c;
 }

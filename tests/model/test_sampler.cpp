@@ -4,6 +4,7 @@
 #include "model/diffusion/sampler.hpp"
 #include "model/diffusion/schedule.hpp"
 #include "model/net/batch.hpp"
+#include "tests/model/tiny_config.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -81,18 +82,7 @@ TEST(Diffusion, NormalRngStateRoundTrips) {
 
 TEST(Diffusion, SampledRaysAreValidAndReproducible) {
     Context& ctx = context();
-    net::ModelConfig c;
-    c.image_size = 16;
-    c.max_views = 3;
-    c.encoder = {32, 1, 2, 0};
-    c.triplane.width = 32;
-    c.triplane.query_res = 2;
-    c.triplane.self_blocks = 1;
-    c.triplane.channels = 4;
-    c.triplane.resolution = 5;
-    c.sdf.hidden = 8;
-    c.denoiser.width = 32;
-    c.denoiser.depth = 2;
+    const net::ModelConfig c = tiny_config();
     net::GCRayNet net(ctx, c, net::Limits{2, 1, 1});
     net.initialize(3);
     { // non-zero output layers, so the sampler's updates matter
