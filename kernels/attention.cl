@@ -3,7 +3,9 @@
 // max and sum per query row; the backward recomputes the probabilities from the saved
 // log-sum-exp. The backward is deterministic without atomics: a pre-pass computes
 // delta_i = rowsum(dO_i * O_i), one kernel owns query rows (dQ, loops over keys) and one owns key
-// rows (dK and dV, loops over queries), so every gradient element has exactly one writer.
+// rows (dK and dV, loops over queries), so every gradient element has exactly one writer. On
+// CPUs (ATT_FUSED_DQ) the key-row kernel forms dQ too, in one pass: each work-item owns a slice
+// of dQ partial sums over the key blocks it walks, summed in a fixed order afterwards.
 //
 // Layout (token-major, so Q/K/V can be read straight out of a fused QKV projection): element d
 // of head h of token t of batch item b of tensor X lives at
@@ -49,8 +51,15 @@
 #ifndef ATT_LOCAL
 #define ATT_LOCAL 0 // 1: the work-group stages each key (resp. query) block in local memory
 #endif
+#ifndef ATT_FUSED_DQ
+#define ATT_FUSED_DQ 0 // 1: attention_backward_dkv also forms dQ (one backward pass, CPUs)
+#endif
+#if ATT_FUSED_DQ && ATT_LOCAL
+#error "ATT_FUSED_DQ needs ATT_LOCAL 0 (a work-item walks several key blocks on its own)"
+#endif
 
 #define D ATT_HEAD_DIM
+#define ATT_NK (ATT_KROWS * ATT_KEY_VECS) // keys per work-item (block) in dK/dV
 #define ATT_CAT_(a, b) a##b
 #define ATT_CAT(a, b) ATT_CAT_(a, b)
 #define ATT_LOG2E 1.4426950408889634f
@@ -450,6 +459,12 @@ __kernel void attention_backward_dq(
 // dS_ij = P_ij (dO_i . V_j - delta_i). Assigns d_k (layout of k) and d_v (layout of v); masked
 // keys get zero gradients. Global size: (ceil(kv_len / (ATT_KROWS * ATT_KEY_VECS)) rounded up
 // to ATT_WG, B * H).
+// ATT_FUSED_DQ: the same pass also forms dQ = scale * sum_j dS_ij K_j, so the backward needs no
+// dQ kernel (which would recompute P and dP). Global size then (slices rounded up to ATT_WG,
+// B * H); work-item g takes key blocks g, g + slices, ... and accumulates into slice g of dq_dst,
+// element d of head h of query i of item b at dq_dst[dq_at + g * dq_gs + b * dq_bs + i * dq_ts +
+// h * D + d]: d_q itself (its layout) when slices = 1, otherwise
+// slices of a workspace that attention_backward_dq_reduce sums into d_q.
 __kernel void attention_backward_dkv(
     __global const float* restrict q, const uint q_off,             // [B, Tq, *]
     __global const float* restrict k, const uint k_off,             // [B, Tk, *]
@@ -460,10 +475,12 @@ __kernel void attention_backward_dkv(
     __global const float* restrict delta, const uint delta_off,     // [B, H, Tq]
     __global float* restrict d_k, const uint d_k_off,               // [B, Tk, *] (k)
     __global float* restrict d_v, const uint d_v_off,               // [B, Tk, *] (v)
+    __global float* restrict dq_dst, const uint dq_dst_off,         // ATT_FUSED_DQ: see above
     const int heads, const int q_len, const int kv_len, const int q_at, const int q_ts,
     const int q_bs, const int k_at, const int k_ts, const int k_bs, const int v_at, const int v_ts,
     const int v_bs, const int o_at, const int o_ts, const int o_bs, const int has_mask,
-    const float scale) {
+    const float scale, const int dq_at, const int dq_ts, const int dq_bs, const int dq_gs,
+    const int slices) {
     q += q_off;
     k += k_off;
     v += v_off;
@@ -473,9 +490,9 @@ __kernel void attention_backward_dkv(
     delta += delta_off;
     d_k += d_k_off;
     d_v += d_v_off;
+    dq_dst += dq_dst_off;
     const int bh = get_global_id(1);
     const int b = bh / heads, h = bh - b * heads;
-    const int j0 = get_global_id(0) * (ATT_KROWS * ATT_KEY_VECS);
     const float scale2 = scale * ATT_LOG2E;
     __global const float* qp = q + q_at + b * q_bs + h * D;
     __global const float* kp = k + k_at + b * k_bs + h * D;
@@ -488,148 +505,226 @@ __kernel void attention_backward_dkv(
     __local float lse_tile[ATT_QUERIES], dlt_tile[ATT_QUERIES];
 #endif
 
-    kvec k_rows[ATT_KEY_VECS][D], v_rows[ATT_KEY_VECS][D], dk[ATT_KEY_VECS][D], dv[ATT_KEY_VECS][D];
-    kivec kept[ATT_KEY_VECS];
-    ATT_UNROLL
-    for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
-        const int r0 = j0 + kv * ATT_KROWS;
-        ATT_GATHER(KLOAD, ATT_KROWS, k_rows[kv], kp, r0, kv_len, k_ts);
-        ATT_GATHER(KLOAD, ATT_KROWS, v_rows[kv], vp, r0, kv_len, v_ts);
-        int flags[ATT_KROWS];
-        for (int r = 0; r < ATT_KROWS; ++r)
-            flags[r] = att_key_kept(key_mask, has_mask, b, r0 + r, kv_len) ? -1 : 0;
-        kept[kv] = KLOAD(flags);
-        for (int d = 0; d < D; ++d)
-            dk[kv][d] = dv[kv][d] = (kvec)(0.f);
-    }
+#if ATT_FUSED_DQ
+    // Work-item g walks key blocks g, g + slices, ... and accumulates their dQ contributions in
+    // its own slice (a fixed order: deterministic).
+    const int g = get_global_id(0);
+    if (g >= slices)
+        return;
+    __global float* dqp = dq_dst + dq_at + g * dq_gs + b * dq_bs + h * D;
+    const int key_blocks = (kv_len + ATT_NK - 1) / ATT_NK;
+    for (int kb = g; kb < key_blocks; kb += slices) {
+        const int j0 = kb * ATT_NK;
+#else
+    {
+        const int j0 = get_global_id(0) * ATT_NK;
+#endif
+        kvec k_rows[ATT_KEY_VECS][D], v_rows[ATT_KEY_VECS][D], dk[ATT_KEY_VECS][D],
+            dv[ATT_KEY_VECS][D];
+        kivec kept[ATT_KEY_VECS];
+        ATT_UNROLL
+        for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+            const int r0 = j0 + kv * ATT_KROWS;
+            ATT_GATHER(KLOAD, ATT_KROWS, k_rows[kv], kp, r0, kv_len, k_ts);
+            ATT_GATHER(KLOAD, ATT_KROWS, v_rows[kv], vp, r0, kv_len, v_ts);
+            int flags[ATT_KROWS];
+            for (int r = 0; r < ATT_KROWS; ++r)
+                flags[r] = att_key_kept(key_mask, has_mask, b, r0 + r, kv_len) ? -1 : 0;
+            kept[kv] = KLOAD(flags);
+            for (int d = 0; d < D; ++d)
+                dk[kv][d] = dv[kv][d] = (kvec)(0.f);
+        }
 
-    for (int i0 = 0; i0 < q_len; i0 += ATT_QUERIES) {
+        for (int i0 = 0; i0 < q_len; i0 += ATT_QUERIES) {
 #if ATT_LOCAL
-        barrier(CLK_LOCAL_MEM_FENCE);
-        for (int e = get_local_id(0); e < ATT_QUERIES * D; e += ATT_WG) {
-            const int ii = e / D, d = e - ii * D, i = min(i0 + ii, q_len - 1);
-            q_tile[ii][d] = qp[i * q_ts + d];
-            do_tile[ii][d] = dop[i * o_ts + d];
-        }
-        for (int ii = get_local_id(0); ii < ATT_QUERIES; ii += ATT_WG) {
-            const int i = min(i0 + ii, q_len - 1);
-            lse_tile[ii] = lsep[i] * ATT_LOG2E;
-            dlt_tile[ii] = dltp[i];
-        }
-        barrier(CLK_LOCAL_MEM_FENCE);
+            barrier(CLK_LOCAL_MEM_FENCE);
+            for (int e = get_local_id(0); e < ATT_QUERIES * D; e += ATT_WG) {
+                const int ii = e / D, d = e - ii * D, i = min(i0 + ii, q_len - 1);
+                q_tile[ii][d] = qp[i * q_ts + d];
+                do_tile[ii][d] = dop[i * o_ts + d];
+            }
+            for (int ii = get_local_id(0); ii < ATT_QUERIES; ii += ATT_WG) {
+                const int i = min(i0 + ii, q_len - 1);
+                lse_tile[ii] = lsep[i] * ATT_LOG2E;
+                dlt_tile[ii] = dltp[i];
+            }
+            barrier(CLK_LOCAL_MEM_FENCE);
 #define QRY(ii, d) q_tile[ii][d]
 #define DOUT(ii, d) do_tile[ii][d]
 #define LSE2(ii) lse_tile[ii]
 #define DLT(ii) dlt_tile[ii]
 #else
-        __global const float* qrow[ATT_QUERIES];
-        __global const float* orow[ATT_QUERIES];
-        int irow[ATT_QUERIES];
-        ATT_UNROLL
-        for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-            const int i = min(i0 + ii, q_len - 1);
-            qrow[ii] = qp + i * q_ts;
-            orow[ii] = dop + i * o_ts;
-            irow[ii] = i;
-        }
+            __global const float* qrow[ATT_QUERIES];
+            __global const float* orow[ATT_QUERIES];
+            int irow[ATT_QUERIES];
+            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                const int i = min(i0 + ii, q_len - 1);
+                qrow[ii] = qp + i * q_ts;
+                orow[ii] = dop + i * o_ts;
+                irow[ii] = i;
+            }
 #define QRY(ii, d) qrow[ii][d]
 #define DOUT(ii, d) orow[ii][d]
 #define LSE2(ii) (lsep[irow[ii]] * ATT_LOG2E)
 #define DLT(ii) dltp[irow[ii]]
 #endif
-        // Lanes are keys here; the products k.q and v.dO are the same as in the forward and dQ.
-        kvec p[ATT_QUERIES][ATT_KEY_VECS], dp[ATT_QUERIES][ATT_KEY_VECS];
-        ATT_UNROLL
-        for (int ii = 0; ii < ATT_QUERIES; ++ii)
+            // Lanes are keys here; the products k.q and v.dO are the same as in the forward and dQ.
+            kvec p[ATT_QUERIES][ATT_KEY_VECS], dp[ATT_QUERIES][ATT_KEY_VECS];
             ATT_UNROLL
-        for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-            p[ii][kv] = dp[ii][kv] = (kvec)(0.f);
-        ATT_UNROLL_D
-        for (int d = 0; d < D; ++d) {
-            kvec kd[ATT_KEY_VECS];
-            ATT_UNROLL
+            for (int ii = 0; ii < ATT_QUERIES; ++ii)
+                ATT_UNROLL
             for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                kd[kv] = k_rows[kv][d];
-            ATT_UNROLL
-            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                const kvec qb = (kvec)(QRY(ii, d));
+                p[ii][kv] = dp[ii][kv] = (kvec)(0.f);
+            ATT_UNROLL_D
+            for (int d = 0; d < D; ++d) {
+                kvec kd[ATT_KEY_VECS];
                 ATT_UNROLL
                 for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                    p[ii][kv] = fma(qb, kd[kv], p[ii][kv]);
+                    kd[kv] = k_rows[kv][d];
+                ATT_UNROLL
+                for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                    const kvec qb = (kvec)(QRY(ii, d));
+                    ATT_UNROLL
+                    for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                        p[ii][kv] = fma(qb, kd[kv], p[ii][kv]);
+                }
             }
-        }
-        ATT_UNROLL_D
-        for (int d = 0; d < D; ++d) {
-            kvec vd[ATT_KEY_VECS];
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                vd[kv] = v_rows[kv][d];
-            ATT_UNROLL
-            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                const kvec ob = (kvec)(DOUT(ii, d));
+            ATT_UNROLL_D
+            for (int d = 0; d < D; ++d) {
+                kvec vd[ATT_KEY_VECS];
                 ATT_UNROLL
                 for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                    dp[ii][kv] = fma(ob, vd[kv], dp[ii][kv]);
+                    vd[kv] = v_rows[kv][d];
+                ATT_UNROLL
+                for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                    const kvec ob = (kvec)(DOUT(ii, d));
+                    ATT_UNROLL
+                    for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                        dp[ii][kv] = fma(ob, vd[kv], dp[ii][kv]);
+                }
             }
-        }
-        ATT_UNROLL
-        for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-            const kvec lse2 = (kvec)(LSE2(ii)), dlt = (kvec)(DLT(ii));
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
-                const kvec e = exp2(p[ii][kv] * scale2 - lse2);
-                p[ii][kv] = i0 + ii < q_len ? select((kvec)(0.f), e, kept[kv]) : (kvec)(0.f);
-                dp[ii][kv] = p[ii][kv] * (dp[ii][kv] - dlt); // dS (without the scale)
-            }
-        }
-        ATT_UNROLL_D
-        for (int d = 0; d < D; ++d) {
-            kvec a[ATT_KEY_VECS];
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                a[kv] = dv[kv][d];
             ATT_UNROLL
             for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                const kvec ob = (kvec)(DOUT(ii, d));
+                const kvec lse2 = (kvec)(LSE2(ii)), dlt = (kvec)(DLT(ii));
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+                    const kvec e = exp2(p[ii][kv] * scale2 - lse2);
+                    p[ii][kv] = i0 + ii < q_len ? select((kvec)(0.f), e, kept[kv]) : (kvec)(0.f);
+                    dp[ii][kv] = p[ii][kv] * (dp[ii][kv] - dlt); // dS (without the scale)
+                }
+            }
+#if ATT_FUSED_DQ
+            // dQ_i += scale * sum_j dS_ij K_j over this block's keys, lanes along d: dS goes
+            // through private memory as scalars, the key rows are read in their own layout (rows
+            // past kv_len repeat the last one and have dS = 0).
+            {
+                float ds[ATT_QUERIES][ATT_NK];
+                ATT_UNROLL
+                for (int ii = 0; ii < ATT_QUERIES; ++ii)
+                    ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    KSTORE(dp[ii][kv] * scale, &ds[ii][kv * ATT_KROWS]);
+                __global const float* kn[ATT_NK];
+                for (int r = 0; r < ATT_NK; ++r)
+                    kn[r] = kp + min(j0 + r, kv_len - 1) * k_ts;
+                const int n_q = min(ATT_QUERIES, q_len - i0);
+                for (int ii = 0; ii < n_q; ++ii) {
+                    float8 a[D / 8];
+                    ATT_UNROLL
+                    for (int c = 0; c < D / 8; ++c)
+                        a[c] = (float8)(0.f);
+                    for (int r = 0; r < ATT_NK; ++r) {
+                        const float8 w = (float8)(ds[ii][r]);
+                        ATT_UNROLL
+                        for (int c = 0; c < D / 8; ++c)
+                            a[c] = fma(w, vload8(c, kn[r]), a[c]);
+                    }
+                    __global float* dst = dqp + (i0 + ii) * dq_ts;
+                    if (kb != g) {
+                        ATT_UNROLL
+                        for (int c = 0; c < D / 8; ++c)
+                            a[c] += vload8(c, dst);
+                    }
+                    ATT_UNROLL
+                    for (int c = 0; c < D / 8; ++c)
+                        vstore8(a[c], c, dst);
+                }
+            }
+#endif
+            ATT_UNROLL_D
+            for (int d = 0; d < D; ++d) {
+                kvec a[ATT_KEY_VECS];
                 ATT_UNROLL
                 for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                    a[kv] = fma(p[ii][kv], ob, a[kv]);
-            }
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                dv[kv][d] = a[kv];
-        }
-        ATT_UNROLL_D
-        for (int d = 0; d < D; ++d) {
-            kvec c[ATT_KEY_VECS];
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                c[kv] = dk[kv][d];
-            ATT_UNROLL
-            for (int ii = 0; ii < ATT_QUERIES; ++ii) {
-                const kvec qb = (kvec)(QRY(ii, d));
+                    a[kv] = dv[kv][d];
+                ATT_UNROLL
+                for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                    const kvec ob = (kvec)(DOUT(ii, d));
+                    ATT_UNROLL
+                    for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                        a[kv] = fma(p[ii][kv], ob, a[kv]);
+                }
                 ATT_UNROLL
                 for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                    c[kv] = fma(dp[ii][kv], qb, c[kv]);
+                    dv[kv][d] = a[kv];
             }
-            ATT_UNROLL
-            for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
-                dk[kv][d] = c[kv];
-        }
+            ATT_UNROLL_D
+            for (int d = 0; d < D; ++d) {
+                kvec c[ATT_KEY_VECS];
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    c[kv] = dk[kv][d];
+                ATT_UNROLL
+                for (int ii = 0; ii < ATT_QUERIES; ++ii) {
+                    const kvec qb = (kvec)(QRY(ii, d));
+                    ATT_UNROLL
+                    for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                        c[kv] = fma(dp[ii][kv], qb, c[kv]);
+                }
+                ATT_UNROLL
+                for (int kv = 0; kv < ATT_KEY_VECS; ++kv)
+                    dk[kv][d] = c[kv];
+            }
 #undef QRY
 #undef DOUT
 #undef LSE2
 #undef DLT
-    }
-
-    ATT_UNROLL
-    for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
-        const int r0 = j0 + kv * ATT_KROWS;
-        if (r0 < kv_len) {
-            ATT_SCATTER(KSTORE, ATT_KROWS, dk[kv], d_k + k_at + b * k_bs + h * D, r0, kv_len, k_ts,
-                        scale);
-            ATT_SCATTER(KSTORE, ATT_KROWS, dv[kv], d_v + v_at + b * v_bs + h * D, r0, kv_len, v_ts,
-                        1.f);
         }
+
+        ATT_UNROLL
+        for (int kv = 0; kv < ATT_KEY_VECS; ++kv) {
+            const int r0 = j0 + kv * ATT_KROWS;
+            if (r0 < kv_len) {
+                ATT_SCATTER(KSTORE, ATT_KROWS, dk[kv], d_k + k_at + b * k_bs + h * D, r0, kv_len,
+                            k_ts, scale);
+                ATT_SCATTER(KSTORE, ATT_KROWS, dv[kv], d_v + v_at + b * v_bs + h * D, r0, kv_len,
+                            v_ts, 1.f);
+            }
+        }
+    }
+}
+
+// With ATT_FUSED_DQ and several slices: d_q = sum of the slices (in slice order), each slice laid
+// out [B, Tq, H, D] tight, slice_stride elements apart. Global size: (q_len rounded up to the
+// local size, batch * heads).
+__kernel void attention_backward_dq_reduce(__global const float* restrict part, const uint part_off,
+                                           __global float* restrict d_q, const uint d_q_off,
+                                           const int heads, const int q_len, const int q_at,
+                                           const int q_ts, const int q_bs, const int slices,
+                                           const int slice_stride) {
+    part += part_off;
+    d_q += d_q_off;
+    const int i = get_global_id(0), bh = get_global_id(1);
+    if (i >= q_len)
+        return;
+    const int b = bh / heads, h = bh - b * heads;
+    __global const float* src = part + (b * q_len + i) * heads * D + h * D;
+    __global float* dst = d_q + q_at + b * q_bs + i * q_ts + h * D;
+    for (int c = 0; c < D / 8; ++c) {
+        float8 a = vload8(c, src);
+        for (int g = 1; g < slices; ++g)
+            a += vload8(c, src + g * slice_stride);
+        vstore8(a, c, dst);
     }
 }

@@ -119,6 +119,13 @@ AttentionParams checked_params(const char* op, Context& ctx, const AttentionPara
     return p;
 }
 
+// Whether the dK/dV kernel forms dQ as well (one backward pass): where work-items own blocks of
+// keys on their own (CPUs); with local-memory tiles (GPUs, one key per work-item) a dQ kernel of
+// its own runs instead.
+bool fused_dq(const AttentionParams& p) {
+    return p.use_local == 0;
+}
+
 const Kernel& build_kernel(Context& ctx, const char* name, const AttentionParams& p, int head_dim) {
     Defines defs;
     defs.set("ATT_HEAD_DIM", head_dim)
@@ -130,7 +137,8 @@ const Kernel& build_kernel(Context& ctx, const char* name, const AttentionParams
         .set("ATT_LOCAL", p.use_local)
         .set("ATT_D_UNROLL", p.d_unroll)
         .set("ATT_ROW_VECS", p.row_vecs)
-        .set("ATT_KEY_VECS", p.key_vecs);
+        .set("ATT_KEY_VECS", p.key_vecs)
+        .set("ATT_FUSED_DQ", fused_dq(p) ? 1 : 0);
     return ctx.kernel("attention", name, defs.list());
 }
 
@@ -168,6 +176,18 @@ void check_tensors(const char* op, const Resolved& r, const Tensor& q, const Ten
     require_elements(lse, row_count(r), DType::f32, op, "lse");
 }
 
+// Slices of dQ partial sums in the fused backward: enough work-items for a few threads when there
+// are few (batch, head) pairs, at most 4 (each slice is as large as dQ). 1 = d_q is written in
+// place, without a workspace.
+int dq_slices(const Resolved& r) {
+    const int BH = r.B * r.H;
+    return std::min(4, (8 + BH - 1) / BH);
+}
+
+std::size_t dq_slice_elements(const Resolved& r) {
+    return row_count(r) * static_cast<std::size_t>(r.D);
+}
+
 // Work-groups over row blocks along dimension 0, one (batch, head) pair per index of dimension 1.
 Range blocks(int len, int rows_per_item, int work_group, int BH) {
     const std::size_t items = static_cast<std::size_t>((len + rows_per_item - 1) / rows_per_item);
@@ -196,7 +216,10 @@ AttentionParams attention_default_params(const DeviceInfo& d) {
 }
 
 std::size_t attention_workspace_elements(const AttentionDesc& d) {
-    return row_count(resolve("attention_workspace_elements", d));
+    const Resolved r = resolve("attention_workspace_elements", d);
+    const int slices = dq_slices(r);
+    return row_count(r) +
+           (slices > 1 ? static_cast<std::size_t>(slices) * dq_slice_elements(r) : 0);
 }
 
 void attention_forward(Context& ctx, const AttentionDesc& desc, const Tensor& out,
@@ -236,9 +259,19 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& d
     require_elements(d_v, r.v.extent, DType::f32, op, "d_v");
     const AttentionParams given = checked_params(op, ctx, params, r.D);
     const std::size_t rows = row_count(r);
+    const bool fused = fused_dq(given);
+    const int key_block = given.key_rows * given.key_vecs;
+    const int slices = fused ? std::min(dq_slices(r), (r.Tk + key_block - 1) / key_block) : 1;
+    const std::size_t ws_elements =
+        rows + (slices > 1 ? static_cast<std::size_t>(slices) * dq_slice_elements(r) : 0);
     // The caller's workspace, or the Context's counted scratch when none was given.
-    const Tensor delta = ws.delta ? ws.delta : ctx.scratch("attention.delta", rows, DType::f32);
-    require_elements(delta, rows, DType::f32, op, "workspace.delta");
+    const Tensor work =
+        ws.delta ? ws.delta
+                 : ctx.scratch("attention.delta",
+                               rows + static_cast<std::size_t>(dq_slices(r)) * dq_slice_elements(r),
+                               DType::f32);
+    require_elements(work, ws_elements, DType::f32, op, "workspace.delta");
+    const Tensor delta = work.slice(0, {static_cast<std::int64_t>(rows)});
     const Tensor& mask = key_mask ? *key_mask : q;
     const int has_mask = key_mask ? 1 : 0;
     const int BH = r.B * r.H;
@@ -251,21 +284,48 @@ void attention_backward(Context& ctx, const AttentionDesc& desc, const Tensor& d
                Range(delta_local, 1), out, d_out, delta, r.H, r.Tq, r.o.offset, r.o.token_stride,
                r.o.batch_stride);
 
-    const Kernel& kq =
-        attention_kernel(ctx, op, "attention_backward_dq", pq, r.D, params != nullptr);
-    ctx.launch(kq, blocks(r.Tq, pq.rows * pq.row_vecs, pq.work_group, BH), Range(pq.work_group, 1),
-               q, k, v, mask, d_out, lse, delta, d_q, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride,
-               r.q.batch_stride, r.k.offset, r.k.token_stride, r.k.batch_stride, r.v.offset,
-               r.v.token_stride, r.v.batch_stride, r.o.offset, r.o.token_stride, r.o.batch_stride,
-               has_mask, r.scale);
+    if (!fused) {
+        const Kernel& kq =
+            attention_kernel(ctx, op, "attention_backward_dq", pq, r.D, params != nullptr);
+        ctx.launch(kq, blocks(r.Tq, pq.rows * pq.row_vecs, pq.work_group, BH),
+                   Range(pq.work_group, 1), q, k, v, mask, d_out, lse, delta, d_q, r.H, r.Tq, r.Tk,
+                   r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride,
+                   r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset,
+                   r.o.token_stride, r.o.batch_stride, has_mask, r.scale);
+    }
 
+    // dQ's destination in the fused pass: d_q itself (one slice) or the workspace's slices,
+    // [slices][B, Tq, H, D] tight.
+    const int width = r.H * r.D;
+    const Tensor part = slices > 1
+                            ? work.slice(rows, {static_cast<std::int64_t>(slices) *
+                                                static_cast<std::int64_t>(dq_slice_elements(r))})
+                            : d_q;
+    const int dq_at = slices > 1 ? 0 : r.q.offset;
+    const int dq_ts = slices > 1 ? width : r.q.token_stride;
+    const int dq_bs = slices > 1 ? r.Tq * width : r.q.batch_stride;
+    const int dq_gs = slices > 1 ? static_cast<int>(dq_slice_elements(r)) : 0;
     const Kernel& kkv =
         attention_kernel(ctx, op, "attention_backward_dkv", pkv, r.D, params != nullptr);
-    ctx.launch(kkv, blocks(r.Tk, pkv.key_rows * pkv.key_vecs, pkv.work_group, BH),
-               Range(pkv.work_group, 1), q, k, v, mask, d_out, lse, delta, d_k, d_v, r.H, r.Tq,
-               r.Tk, r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset, r.k.token_stride,
-               r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride, r.o.offset,
-               r.o.token_stride, r.o.batch_stride, has_mask, r.scale);
+    const Range kv_range = fused ? Range(round_up(static_cast<std::size_t>(slices),
+                                                  static_cast<std::size_t>(pkv.work_group)),
+                                         static_cast<std::size_t>(BH))
+                                 : blocks(r.Tk, key_block, pkv.work_group, BH);
+    ctx.launch(kkv, kv_range, Range(pkv.work_group, 1), q, k, v, mask, d_out, lse, delta, d_k, d_v,
+               part, r.H, r.Tq, r.Tk, r.q.offset, r.q.token_stride, r.q.batch_stride, r.k.offset,
+               r.k.token_stride, r.k.batch_stride, r.v.offset, r.v.token_stride, r.v.batch_stride,
+               r.o.offset, r.o.token_stride, r.o.batch_stride, has_mask, r.scale, dq_at, dq_ts,
+               dq_bs, dq_gs, slices);
+
+    if (slices > 1) {
+        AttentionParams pr = given;
+        const Kernel& kr =
+            attention_kernel(ctx, op, "attention_backward_dq_reduce", pr, r.D, params != nullptr);
+        const std::size_t local = std::min<std::size_t>(64, kr.max_work_group_size);
+        ctx.launch(kr, Range(round_up(static_cast<std::size_t>(r.Tq), local), BH), Range(local, 1),
+                   part, d_q, r.H, r.Tq, r.q.offset, r.q.token_stride, r.q.batch_stride, slices,
+                   dq_gs);
+    }
 }
 
 } // namespace gcray::ops

@@ -43,7 +43,8 @@ struct AttentionParams {
     int key_rows = 16;  // key rows per work-item in dK/dV (vector width 1, 2, 4, 8, 16)
     int queries = 8;    // queries per inner block in dK/dV
     int work_group = 2; // work-items per work-group
-    int use_local = 0;  // 1: stage each key/query block in local memory (GPUs)
+    int use_local = 0;  // 1: stage each key/query block in local memory (GPUs); 0: one-pass
+                        // backward (dK/dV kernel forms dQ too)
     int d_unroll = 2;   // unroll factor of the loops over the head dim (1..head_dim)
     int row_vecs = 2;   // query-row vectors per work-item in forward/dQ (rows * row_vecs rows)
     int key_vecs = 2;   // key-row vectors per work-item in dK/dV (key_rows * key_vecs rows)
@@ -55,11 +56,13 @@ AttentionParams attention_default_params(const DeviceInfo& d);
 // Head dims the kernels are built for.
 bool attention_head_dim_supported(int head_dim);
 
-// Scratch for the backward: delta = rowsum(dO * O), [B, H, Tq] f32, attention_workspace_elements()
-// of them, carved by the caller from its arena. Left empty, the backward uses the Context's
-// scratch (which grows once and is counted in Context::counters().allocations).
+// Scratch for the backward, attention_workspace_elements() f32 elements carved by the caller from
+// its arena: delta = rowsum(dO * O) [B, H, Tq], followed (when there are fewer than 8 (batch,
+// head) pairs) by up to 4 slices of dQ partial sums [B, Tq, H, D] that the one-pass CPU backward
+// spreads its key blocks over. Left empty, the backward uses the Context's scratch (which grows
+// once and is counted in Context::counters().allocations).
 struct AttentionWorkspace {
-    Tensor delta;
+    Tensor delta; // the whole workspace (named after its first part)
 };
 std::size_t attention_workspace_elements(const AttentionDesc& d);
 
