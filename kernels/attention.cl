@@ -628,27 +628,38 @@ __kernel void attention_backward_dkv(
                 __global const float* kn[ATT_NK];
                 for (int r = 0; r < ATT_NK; ++r)
                     kn[r] = kp + min(j0 + r, kv_len - 1) * k_ts;
+                // Two queries at a time share each key row loaded; an odd last one computes its
+                // pair twice and stores it once.
                 const int n_q = min(ATT_QUERIES, q_len - i0);
-                for (int ii = 0; ii < n_q; ++ii) {
-                    float8 a[D / 8];
+                for (int ii = 0; ii < n_q; ii += 2) {
+                    const int i2 = min(ii + 1, n_q - 1);
+                    float8 a[D / 8], c2[D / 8];
                     ATT_UNROLL
                     for (int c = 0; c < D / 8; ++c)
-                        a[c] = (float8)(0.f);
+                        a[c] = c2[c] = (float8)(0.f);
                     for (int r = 0; r < ATT_NK; ++r) {
-                        const float8 w = (float8)(ds[ii][r]);
+                        const float8 w = (float8)(ds[ii][r]), w2 = (float8)(ds[i2][r]);
                         ATT_UNROLL
-                        for (int c = 0; c < D / 8; ++c)
-                            a[c] = fma(w, vload8(c, kn[r]), a[c]);
+                        for (int c = 0; c < D / 8; ++c) {
+                            const float8 kc = vload8(c, kn[r]);
+                            a[c] = fma(w, kc, a[c]);
+                            c2[c] = fma(w2, kc, c2[c]);
+                        }
                     }
                     __global float* dst = dqp + (i0 + ii) * dq_ts;
+                    __global float* dst2 = dqp + (i0 + i2) * dq_ts;
                     if (kb != g) {
                         ATT_UNROLL
-                        for (int c = 0; c < D / 8; ++c)
+                        for (int c = 0; c < D / 8; ++c) {
                             a[c] += vload8(c, dst);
+                            c2[c] += vload8(c, dst2);
+                        }
                     }
                     ATT_UNROLL
-                    for (int c = 0; c < D / 8; ++c)
+                    for (int c = 0; c < D / 8; ++c) {
                         vstore8(a[c], c, dst);
+                        vstore8(c2[c], c, dst2);
+                    }
                 }
             }
 #endif

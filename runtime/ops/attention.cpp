@@ -204,7 +204,9 @@ bool attention_head_dim_supported(int head_dim) {
 AttentionParams attention_default_params(const DeviceInfo& d) {
     // CPU (PoCL): wide vectors over query/key rows, no local memory (it is plain global memory
     // there). GPU: one row per work-item, the work-group shares each block through local memory.
-    const AttentionParams cpu{16, 8, 16, 8, 2, 0, 2, 2, 2};
+    // The CPU tiles fit AVX2's 16 registers: 2 vectors of 8 rows x 6 keys (resp. queries) = 12
+    // accumulators per block.
+    const AttentionParams cpu{8, 6, 8, 6, 2, 0, 4, 2, 2};
     const AttentionParams gpu{1, 32, 1, 32, 64, 1, 4, 1, 1};
     return lookup_defaults<AttentionParams>(d,
                                             {

@@ -38,19 +38,20 @@ struct AttentionDesc {
 
 // Kernel tunables (the ATT_* defines of kernels/attention.cl).
 struct AttentionParams {
-    int rows = 16;      // query rows per work-item in forward/dQ (vector width 1, 2, 4, 8, 16)
-    int keys = 8;       // keys per inner block in forward/dQ
-    int key_rows = 16;  // key rows per work-item in dK/dV (vector width 1, 2, 4, 8, 16)
-    int queries = 8;    // queries per inner block in dK/dV
+    int rows = 8;       // query rows per work-item in forward/dQ (vector width 1, 2, 4, 8, 16)
+    int keys = 6;       // keys per inner block in forward/dQ
+    int key_rows = 8;   // key rows per work-item in dK/dV (vector width 1, 2, 4, 8, 16)
+    int queries = 6;    // queries per inner block in dK/dV
     int work_group = 2; // work-items per work-group
     int use_local = 0;  // 1: stage each key/query block in local memory (GPUs); 0: one-pass
                         // backward (dK/dV kernel forms dQ too)
-    int d_unroll = 2;   // unroll factor of the loops over the head dim (1..head_dim)
+    int d_unroll = 4;   // unroll factor of the loops over the head dim (1..head_dim)
     int row_vecs = 2;   // query-row vectors per work-item in forward/dQ (rows * row_vecs rows)
     int key_vecs = 2;   // key-row vectors per work-item in dK/dV (key_rows * key_vecs rows)
 };
 
-// The per-device defaults (PoCL CPU tuned on AVX-512; GPUs use local-memory tiles).
+// The per-device defaults (PoCL CPU: tiles for AVX2's 16 vector registers, the struct's own
+// defaults; GPUs use local-memory tiles).
 AttentionParams attention_default_params(const DeviceInfo& d);
 
 // Head dims the kernels are built for.
