@@ -517,6 +517,30 @@ TEST_P(AttentionGpuParams, BackwardMatchesAnalyticHost) {
 
 INSTANTIATE_TEST_SUITE_P(LocalTiles, AttentionGpuParams, ::testing::ValuesIn(kGpuCases), case_name);
 
+// The CPU tunables (the struct's defaults: vector tiles, the one-pass backward whose dK/dV kernel
+// forms dQ) by name, so that a GPU-like device (oclgrind) checks that path too: dQ written in
+// place (8 or more (batch, head) pairs) and through workspace slices summed afterwards (fewer).
+const Case kCpuCases[] = {
+    {"B3H3_T20_D32_fused_emptyitem", 3, 3, 20, 20, 32, Layout::fused, Mask::empty_item, 0},
+    {"B1H2_Tq13_Tk37_D32_padded_mask", 1, 2, 13, 37, 32, Layout::padded, Mask::random, 0},
+    {"B2H1_Tq5_Tk3_D64_mask", 2, 1, 5, 3, 64, Layout::tight, Mask::random, 0},
+};
+
+class AttentionCpuParams : public ::testing::TestWithParam<Case> {};
+
+TEST_P(AttentionCpuParams, ForwardMatchesHost) {
+    const ops::AttentionParams params;
+    ASSERT_EQ(params.use_local, 0);
+    check_forward(GetParam(), &params);
+}
+TEST_P(AttentionCpuParams, BackwardMatchesAnalyticHost) {
+    const ops::AttentionParams params;
+    check_backward(GetParam(), &params);
+}
+
+INSTANTIATE_TEST_SUITE_P(VectorTiles, AttentionCpuParams, ::testing::ValuesIn(kCpuCases),
+                         case_name);
+
 // Device backward vs central differences of L = sum(out * W) on the double host forward
 // (step 1e-3, truncation error ~1e-7): checks the gradient definition itself, masks included.
 void check_finite_differences(const Case& c) {
