@@ -5,7 +5,7 @@
 set -euo pipefail
 
 # oclgrind: the simulator scripts/test-oclgrind.sh runs the kernel tests on (access and race checks).
-core=(cmake make g++ pkg-config ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
+core=(cmake make g++ ccache pkg-config ocl-icd-opencl-dev opencl-c-headers opencl-clhpp-headers clinfo
       libgtest-dev oclgrind)
 icd=(pocl-opencl-icd)
 # python3-torch, python3-numpy: only for the PyTorch reference checks in tests/reference/.

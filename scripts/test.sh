@@ -13,4 +13,6 @@ fi
 "$root/scripts/build.sh" "${cmake_args[@]}"
 source "$root/scripts/env.sh"
 cd "${GCRAY_BUILD_DIR:-$root/build}"
-ctest --output-on-failure -j "$(nproc)"
+# Twice as many tests as cores: many kernel tests spend most of their time waiting on small
+# launches and reads (their CPU time is a fraction of their wall time), so they overlap well.
+ctest --output-on-failure -j "$((2 * $(nproc)))"

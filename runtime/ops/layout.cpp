@@ -12,10 +12,20 @@ std::string str(long long v) {
     return std::to_string(v);
 }
 
-// Work-items along the contiguous dimension per group: 16 on CPUs (PoCL runs a group as one
-// loop, vectorised across work-items), 64 on GPUs (coalesced), within the device limit.
-Range row_local(const DeviceInfo& d) {
-    return Range(std::min<std::size_t>(d.is_cpu() ? 16 : 64, d.max_work_group_size), 1);
+// Work-group shape for a (contiguous, rows) range whose contiguous extent is `width`. GPUs: 64
+// along the row (coalesced). CPUs: PoCL runs a group as one loop vectorised across work-items
+// and pays a fixed cost per group, so groups span several rows: up to 16 along the row (the
+// smallest power of two covering `width`) times enough rows for 256 work-items. With one row per
+// group, patchify at 8 x 5 views of 64^2 pixels was 41k groups and ~15 ms, 7 % of a step.
+Range row_local(const DeviceInfo& d, std::size_t width) {
+    const std::size_t max_wg = d.max_work_group_size;
+    if (!d.is_cpu())
+        return Range(std::min<std::size_t>(64, max_wg), 1);
+    std::size_t x = 1;
+    while (x < width && x < 16)
+        x *= 2;
+    x = std::min(x, max_wg);
+    return Range(x, std::max<std::size_t>(1, std::min<std::size_t>(256, max_wg) / x));
 }
 
 std::size_t check_patch(const PatchDesc& d, const char* op) {
@@ -42,7 +52,8 @@ void launch_patches(Context& ctx, const PatchDesc& d, const Tensor& out, const T
     ctx.launch(ctx.kernel("layout", kernel),
                Range(static_cast<std::size_t>(d.patch) * static_cast<std::size_t>(d.channels),
                      static_cast<std::size_t>(rows)),
-               row_local(ctx.device()), out, in, rows, d.height, d.width, d.channels, d.patch);
+               row_local(ctx.device(), static_cast<std::size_t>(d.patch * d.channels)), out, in,
+               rows, d.height, d.width, d.channels, d.patch);
 }
 
 std::size_t check_resample(const PlaneResampleDesc& d, const char* op, std::size_t* src_elems) {
@@ -107,7 +118,8 @@ void plane_resample(Context& ctx, const PlaneResampleDesc& d, const Tensor& dst,
     ctx.launch(
         ctx.kernel("layout", "plane_resample"),
         Range(static_cast<std::size_t>(d.channels), dst_n / static_cast<std::size_t>(d.channels)),
-        row_local(ctx.device()), dst, src, K, d.src_res, d.dst_res, d.channels);
+        row_local(ctx.device(), static_cast<std::size_t>(d.channels)), dst, src, K, d.src_res,
+        d.dst_res, d.channels);
 }
 
 void plane_resample_adjoint(Context& ctx, const PlaneResampleDesc& d, const Tensor& d_src,
@@ -124,7 +136,8 @@ void plane_resample_adjoint(Context& ctx, const PlaneResampleDesc& d, const Tens
     ctx.launch(
         ctx.kernel("layout", "plane_resample_adjoint"),
         Range(static_cast<std::size_t>(d.channels), src_n / static_cast<std::size_t>(d.channels)),
-        row_local(ctx.device()), d_src, d_dst, K, d.src_res, d.dst_res, d.channels);
+        row_local(ctx.device(), static_cast<std::size_t>(d.channels)), d_src, d_dst, K, d.src_res,
+        d.dst_res, d.channels);
 }
 
 void im2col3x3(Context& ctx, const Im2colDesc& d, const Tensor& cols, const Tensor& images) {
@@ -146,8 +159,8 @@ void im2col3x3(Context& ctx, const Im2colDesc& d, const Tensor& cols, const Tens
         return;
     ctx.launch(ctx.kernel("layout", "im2col3x3"),
                Range(9 * static_cast<std::size_t>(d.channels), static_cast<std::size_t>(rows)),
-               row_local(ctx.device()), cols, images, static_cast<int>(rows), d.height, d.width,
-               d.channels);
+               row_local(ctx.device(), static_cast<std::size_t>(9 * d.channels)), cols, images,
+               static_cast<int>(rows), d.height, d.width, d.channels);
 }
 
 } // namespace gcray::ops
