@@ -13,6 +13,6 @@ fi
 "$root/scripts/build.sh" "${cmake_args[@]}"
 source "$root/scripts/env.sh"
 cd "${GCRAY_BUILD_DIR:-$root/build}"
-# Twice as many tests as cores: many kernel tests spend most of their time waiting on small
+# Four tests per core: many kernel tests spend most of their time waiting on small
 # launches and reads (their CPU time is a fraction of their wall time), so they overlap well.
-ctest --output-on-failure -j "$((2 * $(nproc)))"
+ctest --output-on-failure -j "$((4 * $(nproc)))"

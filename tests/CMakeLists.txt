@@ -5,6 +5,11 @@ include(GoogleTest)
 
 add_library(gcray_test_support STATIC support/test_context.cpp support/slice_pool.cpp)
 target_link_libraries(gcray_test_support PUBLIC gcray_runtime GTest::gtest PRIVATE gcray_warnings)
+# GoogleTest and the runtime headers, parsed once for every test executable (REUSE_FROM below):
+# a test file spends most of its ~10 s compile in them, and CI builds ~60 of them. Where a test's
+# flags make the header unusable, GCC falls back to reading the headers (same result, slower).
+target_precompile_headers(gcray_test_support PRIVATE <gtest/gtest.h> <vector> <string>
+                          <cmath> <cstdint> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
 
 # PoCL compiles kernels with LLVM; keeping its cache in the build tree makes reruns fast.
 set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache" "POCL_MAX_PTHREAD_COUNT=2")
@@ -13,6 +18,7 @@ set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache" "POCL_MAX_PTH
 function(gcray_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE gcray_test_support GTest::gtest_main gcray_warnings)
+  target_precompile_headers(${name} REUSE_FROM gcray_test_support)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
 endfunction()

@@ -339,8 +339,13 @@ void GCRayNet::train_step(Context& ctx, const BatchSize& s, const nn::AdamWSetti
 
 double GCRayNet::forward_flops(const BatchSize& s) const {
     const int M = s.N * tokens_per_view();
+    // The SDF decoder's multiply-adds at every point it is evaluated at: the L_sdf samples, the
+    // 6 L_eik stencil points per sample, the conditioning endpoints and the L_surf endpoints.
+    const double H = config_.sdf.hidden;
+    const double per_point = 2.0 * (cf_ * H + (config_.sdf.layers - 1) * H * H + H);
+    const double points = s.Q + 6.0 * s.E + (config_.denoiser.sdf_condition ? M : 0) + M;
     return encoder_->forward_flops(s.B, s.N) + head_->forward_flops(s.B, M) +
-           denoiser_->forward_flops(s.B, s.N);
+           denoiser_->forward_flops(s.B, s.N) + s.B * points * per_point;
 }
 
 } // namespace gcray::net

@@ -88,7 +88,8 @@ class GCRayNet {
     void train_step(Context& ctx, const BatchSize& s, const nn::AdamWSettings& settings, int step);
     nn::AdamW& optimizer() { return *optimizer_; }
 
-    // Multiply-adds x 2 of one forward at this size (the backward is about twice that).
+    // Multiply-adds x 2 of one forward at this size, the layers' GEMMs, attention and the SDF
+    // decoder at every point it is evaluated at (the backward is about twice that).
     double forward_flops(const BatchSize& s) const;
     int tokens_per_view() const { return encoder_->tokens_per_view(); }
 
