@@ -8,6 +8,11 @@ target_link_libraries(gcray_test_support PUBLIC gcray_runtime GTest::gtest PRIVA
 # GoogleTest and the runtime headers, parsed once for every test executable (REUSE_FROM below):
 # a test file spends most of its ~10 s compile in them, and CI builds ~60 of them. Where a test's
 # flags make the header unusable, GCC falls back to reading the headers (same result, slower).
+# Test code is built at -O1 (the libraries under test keep the build type's -O3): a GoogleTest
+# file compiles in about half the time, and the host references it runs are small next to the
+# device work. The precompiled header must be built with the same level to be usable.
+set(GCRAY_TEST_OPT -O1)
+target_compile_options(gcray_test_support PRIVATE ${GCRAY_TEST_OPT})
 target_precompile_headers(gcray_test_support PRIVATE <gtest/gtest.h> <vector> <string>
                           <cmath> <cstdint> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
 
@@ -18,6 +23,7 @@ set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache" "POCL_MAX_PTH
 function(gcray_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE gcray_test_support GTest::gtest_main gcray_warnings)
+  target_compile_options(${name} PRIVATE ${GCRAY_TEST_OPT})
   target_precompile_headers(${name} REUSE_FROM gcray_test_support)
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
                        PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
