@@ -34,8 +34,8 @@ struct SdfConfig {
 };
 
 struct DenoiserConfig {
-    int width = 64;  // Wd, a multiple of 32
-    int depth = 4;   // DiT blocks
+    int width = 64; // Wd, a multiple of 32
+    int depth = 4;  // DiT blocks
     int mlp_ratio = 4;
     std::string prediction = "x0"; // "x0" (R_0) or "eps"
     bool sdf_condition = true;     // false: zeros instead of F_theta(e(R_t)) (RayDiffusion-like)

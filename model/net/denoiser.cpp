@@ -29,8 +29,8 @@ int grid_of(const ModelConfig& c) {
 } // namespace
 
 Denoiser::Denoiser(nn::Store& store, const ModelConfig& c, int feature_width, int max_batch)
-    : store_(store), width_(c.denoiser.width), tokens_per_view_(grid_of(c) * grid_of(c)),
-      max_batch_(max_batch), max_views_(c.max_views),
+    : store_(store), width_(c.denoiser.width), feature_width_(c.encoder.width),
+      tokens_per_view_(grid_of(c) * grid_of(c)), max_batch_(max_batch), max_views_(c.max_views),
       input_(store, "denoiser.input", {7, c.encoder.width, 1, feature_width, 2}, c.denoiser.width,
              max_batch * c.max_views * grid_of(c) * grid_of(c)),
       t_embed_(store, "denoiser.t_embed", c.denoiser.width, c.diffusion.steps, max_batch),
@@ -89,7 +89,7 @@ void Denoiser::backward(Context& ctx, const DenoiserGradients& d_in, const Tenso
         blocks_[i]->backward(ctx, d_res, d_c, block_input(i, rows), c, B, T);
     t_embed_.backward(ctx, d_c, B);
     // The image features are accumulated into: their gradient from the triplane head is there.
-    const int We = static_cast<int>(in.features.numel() / static_cast<std::size_t>(rows));
+    const int We = feature_width_;
     const Tensor d_feat_tmp = store_.act(d_scratch_, {rows, We});
     input_.backward(ctx, {Tensor(), d_feat_tmp, d_in.cond_sdf, d_in.cond_feat, Tensor()}, d_res,
                     {in.rays, in.features, in.cond_sdf, in.cond_feat, store_.act(ndc_, {rows, 2})},

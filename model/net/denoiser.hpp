@@ -43,7 +43,7 @@ class Denoiser {
   private:
     Tensor block_input(std::size_t i, int rows) const;
     nn::Store& store_;
-    int width_, tokens_per_view_, max_batch_, max_views_;
+    int width_, feature_width_, tokens_per_view_, max_batch_, max_views_;
     nn::ConcatLinear input_;
     nn::TimestepEmbedding t_embed_;
     std::vector<std::unique_ptr<nn::DiTBlock>> blocks_;

@@ -62,8 +62,7 @@ Tensor Encoder::forward(Context& ctx, const Tensor& images, int B, int N) {
     return norm_.forward(ctx, x, rows);
 }
 
-void Encoder::backward(Context& ctx, const Tensor& d_features, const Tensor& /*images*/, int B,
-                       int N) {
+void Encoder::backward(Context& ctx, const Tensor& d_features, int B, int N) {
     ProfileScope scope(ctx, "encoder");
     const int rows = B * N * tokens_;
     const Tensor d_res = store_.act(d_res_, {rows, width_});

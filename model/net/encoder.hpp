@@ -18,8 +18,9 @@ class Encoder {
 
     // images [B N, I, I, 3] in [-1, 1] -> F_I [B N L, We] (L = (I / P)^2 tokens per image).
     Tensor forward(Context& ctx, const Tensor& images, int B, int N);
-    // Parameter gradients from d_features [B N L, We] (consumed: used as scratch).
-    void backward(Context& ctx, const Tensor& d_features, const Tensor& images, int B, int N);
+    // Parameter gradients from d_features [B N L, We] (read only; the images are not needed:
+    // forward() saved the patches and the stem's unfolded columns).
+    void backward(Context& ctx, const Tensor& d_features, int B, int N);
 
     int width() const { return width_; }
     Tensor output(int rows) const { return norm_.output(rows); }

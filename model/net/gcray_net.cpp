@@ -326,7 +326,7 @@ void GCRayNet::backward(Context& ctx, const BatchSize& s) {
 
     // The triplane head and the encoder.
     head_->backward(ctx, d_F.reshaped({B, M, We}), d_P, F, B, M);
-    encoder_->backward(ctx, d_F, in.images, B, s.N);
+    encoder_->backward(ctx, d_F, B, s.N);
 }
 
 void GCRayNet::train_step(Context& ctx, const BatchSize& s, const nn::AdamWSettings& settings,

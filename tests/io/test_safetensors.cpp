@@ -515,6 +515,12 @@ TEST(SafeTensorsInterop, WriteForPython) {
                       {{"halved", "F32", {static_cast<std::int64_t>(halved.size())}, halved.data()},
                        {"i32", "I32", {3, 2}, i32}},
                       {}, /*f16=*/true);
+    // Python checks the values; here, that both files are what was asked for.
+    const SafeTensorsFile back = read_safetensors(dir + "/cpp.safetensors");
+    EXPECT_EQ(back.tensors().size(), 7u);
+    EXPECT_EQ(back.metadata(), metadata);
+    EXPECT_EQ(back.read_f32("scalar"), std::vector<float>{42.5f});
+    EXPECT_EQ(read_safetensors(dir + "/cpp_f16.safetensors").at("halved").dtype, "F16");
 }
 
 TEST(SafeTensorsInterop, ReadFromPython) {
