@@ -1,9 +1,11 @@
-// SceneSource: seeded training scenes generated on the fly (see scene_source.hpp).
+// SceneSource: seeded training scenes rendered, cropped and traced on the fly (scene_source.hpp).
 #include "model/data/scene_source.hpp"
 
+#include "model/geometry/rays.hpp"
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -20,6 +22,12 @@ void require(bool ok, const std::string& what) {
         throw InvalidArgument("SceneSourceOptions: " + what);
 }
 
+// Rounds [0, 1] floats to bytes, as an 8-bit image file stores them.
+void append_bytes(std::vector<std::uint8_t>& out, const std::vector<float>& values) {
+    for (const float x : values)
+        out.push_back(static_cast<std::uint8_t>(std::lround(std::clamp(x, 0.0f, 1.0f) * 255.0f)));
+}
+
 } // namespace
 
 void SceneSourceOptions::validate() const {
@@ -27,10 +35,40 @@ void SceneSourceOptions::validate() const {
             "min_views/max_views must satisfy 2 <= min_views <= max_views <= 8");
     require(image_size > 0 && patch > 0 && image_size % patch == 0,
             "image_size must be a positive multiple of patch");
-    require(near_samples >= 0 && uniform_samples >= 0, "sample counts must be >= 0");
+    require(render_size >= 8, "render_size must be >= 8");
+    require(std::isfinite(crop_margin) && crop_margin >= 0 && crop_margin <= 2,
+            "crop_margin must be in [0, 2]");
+    require(near_samples >= 0, "near_samples must be >= 0");
     require(std::isfinite(near_band) && near_band > 0, "near_band must be finite and > 0");
-    require(std::isfinite(cube_bound) && cube_bound > 0, "cube_bound must be finite and > 0");
     render.validate();
+}
+
+CropSettings SceneSourceOptions::crop() const {
+    CropSettings c;
+    c.out_size = image_size;
+    c.margin = crop_margin;
+    return c;
+}
+
+void TrainingScene::check(const char* what) const {
+    const auto need = [&](std::size_t have, std::size_t want, const char* field) {
+        if (have != want)
+            throw InvalidArgument(std::string(what) + ": " + field + " has " +
+                                  std::to_string(have) + " values, expected " +
+                                  std::to_string(want));
+    };
+    if (views < 1 || image_size <= 0 || patch <= 0 || image_size % patch != 0)
+        throw InvalidArgument(std::string(what) + ": bad views/image_size/patch");
+    const std::size_t V = static_cast<std::size_t>(views);
+    const std::size_t px =
+        static_cast<std::size_t>(image_size) * static_cast<std::size_t>(image_size);
+    need(cameras.size(), V, "cameras");
+    need(rgb.size(), V * px * 3, "rgb");
+    need(mask.size(), V * px, "mask");
+    need(hits.size(), V * static_cast<std::size_t>(rays_per_view()), "hits");
+    need(near_points.size(), 3 * near_distances.size(), "near_points");
+    if (!boxes.empty())
+        need(boxes.size(), V, "boxes");
 }
 
 std::uint64_t rig_seed(std::uint64_t scene_seed) {
@@ -70,7 +108,7 @@ double trace_surface(const scenes::ProceduralObject& object, const Eigen::Vector
 }
 
 SceneSource::SceneSource(Context& ctx, SceneSourceOptions options)
-    : ctx_(ctx), options_(std::move(options)), renderer_(ctx) {
+    : options_(std::move(options)), renderer_(ctx) {
     options_.validate();
 }
 
@@ -86,89 +124,63 @@ TrainingScene SceneSource::generate(std::uint64_t seed, int views) {
     TrainingScene scene;
     scene.seed = seed;
     scene.views = views;
+    scene.image_size = o.image_size;
+    scene.patch = o.patch;
     scene.object = scenes::ProceduralObject::generate(seed);
-    const std::vector<geom::Camera> world_cameras =
-        scenes::sample_cameras(rig_seed(seed), views, o.image_size, o.image_size, o.cameras);
+    const std::vector<geom::Camera> render_cameras =
+        scenes::sample_cameras(rig_seed(seed), views, o.render_size, o.render_size, o.cameras);
 
-    // Images do not change under a similarity of the world, so they are rendered in the
-    // object's own frame, where the kernels expect it inside the unit sphere.
-    // The targets may be larger than this scene (the renderer keeps its largest allocation),
-    // so the device views handed out are exact-size prefixes.
-    const ops::RenderTargets& targets =
-        renderer_.render_device(scene.object, world_cameras, o.render);
-    const std::int64_t pixels = static_cast<std::int64_t>(views) * o.image_size * o.image_size;
-    last_ = {targets.rgb.prefix({3 * pixels}), targets.mask.prefix({pixels}),
-             targets.depth.prefix({pixels}), targets.normal.prefix({3 * pixels})};
-    has_last_ = true;
-    if (o.host_images) {
-        render::Views& v = scene.host_views;
-        v.resize(views, o.image_size, o.image_size);
-        ctx_.read(last_.rgb, v.rgb.data(), v.rgb.size() * sizeof(float));
-        ctx_.read(last_.mask, v.mask.data(), v.mask.size() * sizeof(float));
-        ctx_.read(last_.depth, v.depth.data(), v.depth.size() * sizeof(float));
-        ctx_.read(last_.normal, v.normal.data(), v.normal.size() * sizeof(float));
-    }
-
-    geom::NormalizeOptions frame;
-    frame.centre = Eigen::Vector3d::Zero(); // the object centre
-    const geom::NormalizedCameras normalized = geom::normalize_cameras(world_cameras, frame);
-    scene.to_normalized = normalized.transform;
-    scene.cameras = normalized.cameras;
-
-    // GT rays: exact hits of the analytic surface from the host tracer (the rendered depth is
-    // float and sampled at pixel centres, whereas patch centres lie on pixel corners).
-    const int S = geom::patch_grid_size(o.image_size, o.patch);
-    const double bound = o.render.bound_radius;
-    const geom::HitDistance hit = [&](const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) {
-        return trace_surface(scene.object, origin, dir, 1e-9, bound);
-    };
-    const std::size_t rays_per_view = static_cast<std::size_t>(S) * static_cast<std::size_t>(S);
-    scene.rays_flat.resize(static_cast<std::size_t>(views) * rays_per_view * geom::kRayDims);
-    scene.ray_mask.reserve(static_cast<std::size_t>(views) * rays_per_view);
+    // Render large, then cut every view by the one input path, as a user's photo would be.
+    const render::RenderSettings settings = o.render;
+    const render::Views full = renderer_.render(scene.object, render_cameras, settings);
+    const CropSettings crop = o.crop();
+    const int S = o.image_size / o.patch;
+    const std::size_t px =
+        static_cast<std::size_t>(o.render_size) * static_cast<std::size_t>(o.render_size);
     for (int i = 0; i < views; ++i) {
-        const geom::RayBundle world_rays = geom::camera_to_rays(world_cameras[i], S, hit);
-        scene.rays.push_back(geom::transform_rays(world_rays, scene.to_normalized));
-        scene.rays.back().write_flat(scene.rays_flat.data() +
-                                     static_cast<std::size_t>(i) * rays_per_view * geom::kRayDims);
-        const std::vector<float> mask = scene.rays.back().mask_flat();
-        scene.ray_mask.insert(scene.ray_mask.end(), mask.begin(), mask.end());
+        const ImageView rgb{full.rgb.data() + 3 * px * static_cast<std::size_t>(i), o.render_size,
+                            o.render_size, 3};
+        const ImageView mask{full.mask.data() + px * static_cast<std::size_t>(i), o.render_size,
+                             o.render_size, 1};
+        CroppedView view = crop_view(rgb, mask, render_cameras[static_cast<std::size_t>(i)], crop);
+        append_bytes(scene.rgb, view.rgb);
+        append_bytes(scene.mask, view.mask);
+        scene.boxes.push_back(view.box);
+        // Hits of the cropped camera's patch-centre rays on the analytic surface (the render's
+        // depth is float and sampled at pixel centres, not at patch centres).
+        const geom::Camera& cam = view.camera;
+        const Eigen::Vector3d centre = cam.centre();
+        for (int k = 0; k < S * S; ++k) {
+            const Eigen::Vector2d uv = geom::patch_centre(k, S, cam.width, cam.height);
+            const double t = trace_surface(scene.object, centre, cam.direction(uv.x(), uv.y()),
+                                           1e-9, settings.bound_radius);
+            scene.hits.push_back(std::isfinite(t) ? static_cast<float>(t) : -1.0f);
+        }
+        scene.cameras.push_back(cam);
     }
 
-    // SDF samples. Near: rejection from the world cube around the unit sphere, kept when within
-    // the band (exact CSG distance, so the band is exact too). Uniform: in the normalised cube.
+    // Near-surface SDF samples: rejection from the cube around the unit sphere, kept when within
+    // the band (the CSG distance is exact there, so the band is too).
     scenes::SplitMix64 rng(scenes::derive_seed(seed, kSdfStream));
-    const geom::SimilarityTransform to_world = scene.to_normalized.inverse();
-    const double scale = scene.to_normalized.scale;
-    const std::size_t total = static_cast<std::size_t>(o.near_samples + o.uniform_samples);
-    scene.sdf_points.reserve(3 * total);
-    scene.sdf_distances.reserve(total);
-    auto add = [&](const Eigen::Vector3d& normalized_point, double distance) {
-        for (int k = 0; k < 3; ++k)
-            scene.sdf_points.push_back(static_cast<float>(normalized_point[k]));
-        scene.sdf_distances.push_back(static_cast<float>(distance));
-    };
-    const double box = bound + o.near_band;
+    const double box = settings.bound_radius + o.near_band;
+    scene.near_points.reserve(3 * static_cast<std::size_t>(o.near_samples));
+    scene.near_distances.reserve(static_cast<std::size_t>(o.near_samples));
     for (int n = 0; n < o.near_samples;) {
         const Eigen::Vector3d x(rng.uniform(-box, box), rng.uniform(-box, box),
                                 rng.uniform(-box, box));
         const double d = scene.object.evaluate(x);
         if (std::fabs(d) >= o.near_band)
             continue;
-        add(scene.to_normalized.apply(x), scale * d);
+        for (int k = 0; k < 3; ++k)
+            scene.near_points.push_back(static_cast<float>(x[k]));
+        // The distance at the float point actually stored, so that point and value agree.
+        const Eigen::Vector3d xf(scene.near_points[scene.near_points.size() - 3],
+                                 scene.near_points[scene.near_points.size() - 2],
+                                 scene.near_points.back());
+        scene.near_distances.push_back(static_cast<float>(scene.object.evaluate(xf)));
         ++n;
     }
-    const double B = o.cube_bound;
-    for (int n = 0; n < o.uniform_samples; ++n) {
-        const Eigen::Vector3d xn(rng.uniform(-B, B), rng.uniform(-B, B), rng.uniform(-B, B));
-        add(xn, scale * scene.object.evaluate(to_world.apply(xn)));
-    }
     return scene;
-}
-
-const ops::RenderTargets& SceneSource::device_views() const {
-    if (!has_last_)
-        throw InvalidArgument("SceneSource::device_views: no scene generated yet");
-    return last_;
 }
 
 } // namespace gcray::data

@@ -1,16 +1,20 @@
-// On-the-fly training scenes (DESIGN.md sections 6 and 7): from one seed, a procedural object, a
-// rig of N cameras (N drawn from the seed), the rendered views (left on the device, host copies on
-// request), the ground-truth neural bundle rays and SDF samples, all in the normalised frame of
-// section 4 (camera 0 at R = I, t = (0, 0, 1)). The same seed gives the same scene.
+// Seeded training scenes (DESIGN.md sections 6 and 7): from one seed a procedural object, a rig
+// of cameras, the views rendered at render_size and cut by the one input path (model/data/crop),
+// the patch-centre hit distances of the cropped cameras (exact, from the analytic surface) and a
+// pool of SDF samples near the surface. Everything is kept in the object's own (world) frame:
+// the normalised frame of DESIGN.md section 4 depends on which view comes first, so each view
+// subset is normalised when it is drawn (model/data/example.hpp). The same seed gives the same
+// scene.
 #pragma once
 
+#include "model/data/crop.hpp"
 #include "model/geometry/camera.hpp"
-#include "model/geometry/normalize.hpp"
-#include "model/geometry/rays.hpp"
 #include "model/render/renderer.hpp"
 #include "model/render/views.hpp"
 #include "model/scenes/camera_sampling.hpp"
 #include "model/scenes/procedural.hpp"
+
+#include <Eigen/Core>
 
 #include <cstdint>
 #include <vector>
@@ -19,33 +23,37 @@ namespace gcray::data {
 
 struct SceneSourceOptions {
     int min_views = 2, max_views = 8; // N is uniform in [min_views, max_views] per seed
-    int image_size = 64;              // square images
+    int image_size = 64;              // the model's square input (the crop's out_size)
     int patch = 8;                    // rays at the centres of patch x patch pixel cells
-    int near_samples = 1024;          // SDF samples within near_band of the surface
+    int render_size = 128;            // square renders, cropped down to image_size
+    double crop_margin = 0.15;        // CropSettings::margin
+    int near_samples = 1536;          // SDF samples within near_band of the surface (world)
     double near_band = 0.05;          // world units (the object fits the unit sphere)
-    int uniform_samples = 1024;       // SDF samples uniform in the cube [-cube_bound, cube_bound]^3
-    double cube_bound = 1.0;          // of the normalised frame (the triplane's cube)
-    bool host_images = false;         // also copy the rendered views to the host
     render::RenderSettings render;
     scenes::CameraRanges cameras;
 
     // Throws InvalidArgument naming the field for unusable values.
     void validate() const;
+    CropSettings crop() const;
 };
 
+// One scene in the object's frame. Views are in rig order; all arrays are view-major.
 struct TrainingScene {
     std::uint64_t seed = 0;
-    int views = 0;
-    scenes::ProceduralObject object;         // in its own (world) frame, inside the unit sphere
-    geom::SimilarityTransform to_normalized; // world -> normalised frame
-    std::vector<geom::Camera> cameras;       // [views], normalised frame
-    std::vector<geom::RayBundle> rays;       // [views], normalised frame, S x S each
-    std::vector<float> rays_flat;            // [views, S*S, 7]: (v, m, d) per ray
-    std::vector<float> ray_mask;             // [views, S*S]: 1 foreground, 0 background
-    // SDF samples in the normalised frame: the near-surface ones first, then the uniform ones.
-    std::vector<float> sdf_points;    // [near + uniform, 3]
-    std::vector<float> sdf_distances; // [near + uniform]: the CSG distance times the frame's scale
-    render::Views host_views;         // filled only with SceneSourceOptions::host_images
+    int views = 0, image_size = 0, patch = 0;
+    scenes::ProceduralObject object;   // inside the unit sphere
+    std::vector<geom::Camera> cameras; // [views] the cropped cameras (image_size^2), world frame
+    std::vector<CropBox> boxes;        // [views] the crop of each render_size render
+    // 8-bit, as users' photos are: [views, I, I, 3] RGB and [views, I, I] mask (0..255).
+    std::vector<std::uint8_t> rgb, mask;
+    std::vector<float> hits;           // [views, S*S] camera-centre distance of each patch-centre
+                                       // ray's first hit; < 0 for a miss
+    std::vector<float> near_points;    // [near, 3] within near_band of the surface, world frame
+    std::vector<float> near_distances; // [near] the CSG distance there
+
+    int rays_per_view() const { return (image_size / patch) * (image_size / patch); }
+    // Throws InvalidArgument naming `what` and the field when sizes disagree.
+    void check(const char* what) const;
 };
 
 // Seeds of the parts of a scene, shared with `gcray render` so that a scene written to disk from
@@ -70,18 +78,11 @@ class SceneSource {
     // The scene of `seed`, with N = view_count(seed, ...) views or `views` when given (>= 2).
     TrainingScene generate(std::uint64_t seed);
     TrainingScene generate(std::uint64_t seed, int views);
-
-    // The rendered views of the last generated scene on the device (views, height, width as in
-    // render::Views); overwritten by the next generate().
-    const ops::RenderTargets& device_views() const;
     const SceneSourceOptions& options() const { return options_; }
 
   private:
-    Context& ctx_;
     SceneSourceOptions options_;
     render::Renderer renderer_;
-    ops::RenderTargets last_; // exact-size views of the renderer's targets
-    bool has_last_ = false;
 };
 
 } // namespace gcray::data
