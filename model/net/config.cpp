@@ -16,6 +16,7 @@
 #include <limits>
 #include <sstream>
 #include <type_traits>
+#include <utility>
 
 namespace gcray::net {
 
@@ -315,6 +316,23 @@ ModelConfig read_with(const std::string& source, F&& f) {
     return c;
 }
 
+// The leaves of a JSON object as (dotted key, JSON text of the value), in the object's order.
+void flatten(const ojson& j, const std::string& prefix,
+             std::vector<std::pair<std::string, std::string>>& out) {
+    if (!j.is_object()) {
+        out.emplace_back(prefix, j.dump());
+        return;
+    }
+    for (const auto& [key, value] : j.items())
+        flatten(value, prefix.empty() ? key : prefix + "." + key, out);
+}
+
+std::vector<std::pair<std::string, std::string>> json_leaves(const ModelConfig& c) {
+    std::vector<std::pair<std::string, std::string>> out;
+    flatten(ojson::parse(config_to_json(c)), "", out);
+    return out;
+}
+
 } // namespace
 
 void validate(const ModelConfig& c) {
@@ -430,6 +448,35 @@ ModelConfig config_from_json(const std::string& json, const std::string& source_
                 set_field(c, table, key, from_json(value));
         }
     });
+}
+
+std::vector<std::string> config_differences(const ModelConfig& a, const ModelConfig& b) {
+    // Compared as JSON text, the form a checkpoint keeps: a float differs exactly when the
+    // numbers written for it do.
+    const auto la = json_leaves(a), lb = json_leaves(b);
+    const auto value_in = [](const auto& leaves, const std::string& key) -> const std::string* {
+        for (const auto& [k, v] : leaves)
+            if (k == key)
+                return &v;
+        return nullptr;
+    };
+    std::vector<std::string> keys;
+    for (const auto& [key, value] : la) {
+        const std::string* other = value_in(lb, key);
+        if (other == nullptr || *other != value)
+            keys.push_back(key);
+    }
+    for (const auto& leaf : lb)
+        if (value_in(la, leaf.first) == nullptr)
+            keys.push_back(leaf.first);
+    return keys;
+}
+
+std::string config_value(const ModelConfig& c, const std::string& key) {
+    for (const auto& [k, v] : json_leaves(c))
+        if (k == key)
+            return v;
+    throw InvalidArgument("config: no key \"" + key + "\"");
 }
 
 } // namespace gcray::net

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace gcray::net {
 
@@ -80,5 +81,12 @@ ModelConfig parse_config_toml(const std::string& text, const std::string& source
 // The config as one JSON object (the same tables and keys), and back (checkpoint metadata).
 std::string config_to_json(const ModelConfig& c);
 ModelConfig config_from_json(const std::string& json, const std::string& source_name);
+
+// The keys whose values differ between the JSON forms of two configs, dotted ("denoiser.width"),
+// in the order the JSON lists them: empty when a run may continue from a checkpoint of `a` in `b`.
+std::vector<std::string> config_differences(const ModelConfig& a, const ModelConfig& b);
+// The JSON text of one dotted key's value ("64", "\"x0\"", "true"), for messages about a
+// difference. Throws InvalidArgument for a key the config does not have.
+std::string config_value(const ModelConfig& c, const std::string& key);
 
 } // namespace gcray::net

@@ -377,6 +377,27 @@ TEST(NetConfig, ShippedConfigsLoadAndValidate) {
     EXPECT_GE(n, 2);
 }
 
+TEST(NetConfig, DifferencesAreEmptyForEqualConfigs) {
+    EXPECT_TRUE(gcray::net::config_differences(ModelConfig{}, ModelConfig{}).empty());
+    const ModelConfig c = parse_config_toml(kFullFile, "full.toml");
+    EXPECT_TRUE(
+        gcray::net::config_differences(c, config_from_json(config_to_json(c), "j")).empty());
+}
+
+TEST(NetConfig, DifferencesNameNestedKeysInOrder) {
+    ModelConfig a, b;
+    b.denoiser.width = 128;
+    b.sdf.reduce = "concat";
+    b.loss.lambda_surf = std::nextafter(a.loss.lambda_surf, 1.f); // one ulp is a difference
+    EXPECT_EQ(gcray::net::config_differences(a, b),
+              (std::vector<std::string>{"sdf.reduce", "denoiser.width", "loss.lambda_surf"}));
+    EXPECT_EQ(gcray::net::config_value(a, "denoiser.width"), "64");
+    EXPECT_EQ(gcray::net::config_value(b, "denoiser.width"), "128");
+    EXPECT_EQ(gcray::net::config_value(b, "sdf.reduce"), "\"concat\"");
+    EXPECT_EQ(gcray::net::config_value(a, "denoiser.sdf_condition"), "true");
+    expect_invalid([&] { gcray::net::config_value(a, "denoiser.height"); }, {"denoiser.height"});
+}
+
 namespace gcray::test {
 namespace {
 
