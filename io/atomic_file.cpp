@@ -93,4 +93,15 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
     }
 }
 
+void sync_folder(const std::string& dir) {
+    const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0)
+        throw InvalidArgument(dir + ": cannot open the folder to sync it: " + std::strerror(errno));
+    const bool synced = ::fsync(fd) == 0 || errno == EINVAL;
+    const int sync_errno = errno;
+    ::close(fd);
+    if (!synced)
+        throw InvalidArgument(dir + ": cannot sync the folder: " + std::strerror(sync_errno));
+}
+
 } // namespace gcray::io

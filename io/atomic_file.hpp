@@ -16,4 +16,9 @@ std::string read_file_bytes(const std::string& path);
 // removed and an existing `path` is left as it was.
 void write_file_atomic(const std::string& path, const std::string& bytes);
 
+// fsync of a folder: makes a rename into it (write_file_atomic) and removals from it survive a
+// power cut, for files a run must find again (training checkpoints). Throws InvalidArgument naming
+// the folder; a file system that cannot sync folders (EINVAL) is not an error.
+void sync_folder(const std::string& dir);
+
 } // namespace gcray::io
