@@ -1,6 +1,7 @@
 // Network checkpoints as safetensors (checkpoint.hpp).
 #include "io/checkpoint.hpp"
 
+#include "io/train_checkpoint.hpp"
 #include "runtime/error.hpp"
 
 namespace gcray::io {
@@ -85,8 +86,16 @@ net::ModelConfig checkpoint_config(const std::string& path) {
     return net::config_from_json(it->second, path);
 }
 
-void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path) {
+void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path,
+                  const std::string& prefix) {
     const SafeTensorsFile file = read_safetensors(path);
+    // A training checkpoint is a weights file too: once its checksum holds, the tensors beside the
+    // weights (EMA, moments) are not "extra".
+    const auto format = file.metadata().find("format");
+    const bool training =
+        format != file.metadata().end() && format->second == kTrainCheckpointFormat;
+    if (training)
+        check_train_checkpoint(file);
     const auto it = file.metadata().find("config");
     if (it == file.metadata().end())
         throw InvalidArgument(path + ": no model config in the safetensors metadata (\"config\")");
@@ -95,8 +104,8 @@ void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path) {
     // match, which the names and shapes below check tensor by tensor.
     std::vector<ExpectedTensor> expected;
     for (const nn::CheckpointEntry& e : net.store().checkpoint_entries())
-        expected.push_back({e.name, e.shape, {"F32", "F16"}});
-    require_tensors(file, expected);
+        expected.push_back({prefix + e.name, e.shape, {"F32", "F16"}});
+    require_tensors(file, expected, /*allow_extra=*/training);
     if (saved.denoiser.prediction != net.config().denoiser.prediction ||
         saved.denoiser.sdf_condition != net.config().denoiser.sdf_condition ||
         saved.sdf.reduce != net.config().sdf.reduce || saved.sdf.beta != net.config().sdf.beta ||
@@ -106,7 +115,7 @@ void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path) {
                               "SDF reduce/beta or triplane bound) differs from the network's");
     std::vector<HostTensor> tensors;
     for (const nn::CheckpointEntry& e : net.store().checkpoint_entries())
-        tensors.push_back({e.name, e.shape, file.read_f32(e.name)});
+        tensors.push_back({e.name, e.shape, file.read_f32(prefix + e.name)});
     write_checkpoint_tensors(ctx, net.store(), net.store().params_flat(), tensors);
 }
 

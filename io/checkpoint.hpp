@@ -38,7 +38,9 @@ void save_weights(Context& ctx, const net::GCRayNet& net, const std::string& pat
 net::ModelConfig checkpoint_config(const std::string& path);
 // Loads weights into the network: every tensor must be present with the network's shape (F32 or
 // F16), nothing else may be in the file, and its config must describe the same architecture.
-// Errors name the file and the tensor.
-void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path);
+// A training checkpoint (io/train_checkpoint.hpp) is accepted too, its other tensors skipped;
+// prefix "ema." loads its EMA weights instead. Errors name the file and the tensor.
+void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path,
+                  const std::string& prefix = "");
 
 } // namespace gcray::io
