@@ -17,7 +17,8 @@ void print_usage(std::FILE* to) {
                      "  devices     list OpenCL platforms and devices\n"
                      "  eval        score pose sources on a dataset (the paper's tables)\n"
                      "  render      render procedural or mesh scenes into a dataset folder\n"
-                     "  selfcheck   run every kernel once and compare it with a host reference\n\n"
+                     "  selfcheck   run every kernel once and compare it with a host reference\n"
+                     "  train       train the model on procedural scenes (checkpoints, resume)\n\n"
                      "Run 'gcray <command> --help' for a command's options.\n"
                      "Device selection: --device <index|name substring> or $GCRAY_DEVICE.\n");
 }
@@ -43,6 +44,8 @@ int main(int argc, char** argv) {
             return gcray::cli::run_eval(args);
         if (command == "render")
             return gcray::cli::run_render(args);
+        if (command == "train")
+            return gcray::cli::run_train(args);
         if (command == "selfcheck")
             return gcray::cli::run_selfcheck(args);
         std::fprintf(stderr, "gcray: unknown command '%s'\n\n", command.c_str());

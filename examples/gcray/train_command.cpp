@@ -1,0 +1,160 @@
+// `gcray train`: joint training of the ray diffusion model and its SDF on procedural scenes
+// (issue 9, DESIGN.md section 6) through train/trainer.hpp; progress on stderr (a rewritten line
+// on a terminal), JSON-lines log, curves and checkpoints in the run folder.
+#include "examples/gcray/commands.hpp"
+
+#include "model/net/config.hpp"
+#include "runtime/context.hpp"
+#include "runtime/error.hpp"
+#include "train/trainer.hpp"
+#include "train/validation.hpp"
+
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <unistd.h>
+
+namespace gcray::cli {
+
+namespace {
+
+const char* kHelp =
+    "usage: gcray train --config FILE.toml --run DIR [options]\n"
+    "       gcray train --resume DIR [--hours H]\n\n"
+    "Trains the network of FILE.toml (configs/default.toml is the shipped one) on procedural\n"
+    "scenes pre-rendered once into --data (rendered on the first run, then reused), and writes\n"
+    "into DIR: options.json, config.json, log.jsonl (one JSON object per line: \"train\" every\n"
+    "--log-every steps, \"val\" per validation), curves.png, weights.safetensors (the EMA\n"
+    "weights) and checkpoints/step_*.safetensors (weights, EMA, AdamW moments, step; the last\n"
+    "--keep-last). SIGINT/SIGTERM write a checkpoint and exit; --resume DIR continues the run\n"
+    "exactly (batch k depends only on the seed and k).\n\n"
+    "  --config FILE        network config (TOML)\n"
+    "  --run DIR            run folder (must not hold a run yet)\n"
+    "  --resume DIR         continue the run in DIR from its last checkpoint\n"
+    "  --data DIR           pre-rendered scenes (default /var/tmp/gcray-data)\n"
+    "  --train-scenes K     training scenes, seeds 0..K-1 (default 20000)\n"
+    "  --val-scenes K       held-out scenes from seed 1e9 (default 64)\n"
+    "  --steps K            total steps; the cosine schedule ends there (default 60000)\n"
+    "  --hours H            stop cleanly after H hours of training in all (default: no limit)\n"
+    "  --batch B            scenes per step (default 8)\n"
+    "  --views A:B          N uniform in A..B per batch (default 2:8)\n"
+    "  --lr LR              peak learning rate (default 3e-4); --warmup K steps (default 1000)\n"
+    "  --seed S             initialisation and data order (default 0)\n"
+    "  --ema-decay D        EMA of the weights (default 0.999)\n"
+    "  --validate-every K   steps between validations (default 2000; 0 = never)\n"
+    "  --val-steps K        DDIM steps of the validation sampler (default 20)\n"
+    "  --checkpoint-minutes M  (default 10)   --keep-last K (default 3)   --log-every K (25)\n"
+    "  --no-sdf-condition   ablation: the denoiser sees zeros instead of F(e(R_t))\n"
+    "  --no-surface-loss    ablation: lambda_surf = 0\n"
+    "  --device SEL         OpenCL device (index or name substring)\n\n"
+    "Exit codes: 0 finished, budget reached or stopped by a signal (checkpoint written),\n"
+    "1 usage, 2 bad input (config, data, checkpoint: the message names the file), 3 device.\n";
+
+void parse_views(const std::string& spec, train::TrainOptions& o) {
+    const std::size_t colon = spec.find(':');
+    try {
+        if (colon == std::string::npos) {
+            o.n_min = o.n_max = std::stoi(spec);
+        } else {
+            o.n_min = std::stoi(spec.substr(0, colon));
+            o.n_max = std::stoi(spec.substr(colon + 1));
+        }
+    } catch (const std::exception&) {
+        throw UsageError("--views must be N or A:B, got '" + spec + "'");
+    }
+}
+
+double get_double(const Options& opt, const std::string& name, double fallback) {
+    if (!opt.has(name))
+        return fallback;
+    try {
+        std::size_t used = 0;
+        const double v = std::stod(opt.get(name), &used);
+        if (used != opt.get(name).size())
+            throw std::invalid_argument(name);
+        return v;
+    } catch (const std::exception&) {
+        throw UsageError("--" + name + " needs a number, got '" + opt.get(name) + "'");
+    }
+}
+
+} // namespace
+
+int run_train(const std::vector<std::string>& args) {
+    const Options opt(args, {"help", "no-sdf-condition", "no-surface-loss"},
+                      {"config",
+                       "run",
+                       "resume",
+                       "data",
+                       "train-scenes",
+                       "val-scenes",
+                       "steps",
+                       "hours",
+                       "batch",
+                       "views",
+                       "lr",
+                       "warmup",
+                       "seed",
+                       "ema-decay",
+                       "validate-every",
+                       "val-steps",
+                       "checkpoint-minutes",
+                       "keep-last",
+                       "log-every",
+                       "device"});
+    if (opt.has("help")) {
+        std::fputs(kHelp, stdout);
+        return kExitOk;
+    }
+    train::TrainerSetup setup;
+    setup.resume = opt.has("resume");
+    if (setup.resume == opt.has("run"))
+        throw UsageError("give either --run DIR (a new run) or --resume DIR");
+    setup.run_dir = setup.resume ? opt.get("resume") : opt.get("run");
+    if (setup.resume) {
+        for (const char* fixed : {"config", "data", "train-scenes", "val-scenes", "steps", "batch",
+                                  "views", "lr", "warmup", "seed", "ema-decay", "validate-every",
+                                  "val-steps", "no-sdf-condition", "no-surface-loss"})
+            if (opt.has(fixed))
+                throw UsageError(std::string("--") + fixed +
+                                 " cannot change on --resume (the run keeps its options)");
+        setup.resume_hours = get_double(opt, "hours", -1);
+    } else {
+        if (!opt.has("config"))
+            throw UsageError("--config FILE.toml is required for a new run");
+        setup.config = net::load_config_toml(opt.get("config"));
+        train::TrainOptions& o = setup.options;
+        o.data_dir = opt.get("data", o.data_dir);
+        o.train_scenes = static_cast<int>(opt.get_int("train-scenes", o.train_scenes));
+        o.val_scenes = static_cast<int>(opt.get_int("val-scenes", o.val_scenes));
+        o.steps = static_cast<int>(opt.get_int("steps", o.steps));
+        o.hours = get_double(opt, "hours", o.hours);
+        o.batch = static_cast<int>(opt.get_int("batch", o.batch));
+        if (opt.has("views"))
+            parse_views(opt.get("views"), o);
+        o.lr = static_cast<float>(get_double(opt, "lr", o.lr));
+        o.warmup_steps = static_cast<int>(opt.get_int("warmup", o.warmup_steps));
+        o.seed = static_cast<std::uint64_t>(opt.get_int("seed", static_cast<long>(o.seed)));
+        o.ema_decay = static_cast<float>(get_double(opt, "ema-decay", o.ema_decay));
+        o.validate_every = static_cast<int>(opt.get_int("validate-every", o.validate_every));
+        o.val_sampler_steps = static_cast<int>(opt.get_int("val-steps", o.val_sampler_steps));
+        o.checkpoint_minutes = get_double(opt, "checkpoint-minutes", o.checkpoint_minutes);
+        o.keep_last = static_cast<int>(opt.get_int("keep-last", o.keep_last));
+        o.log_every = static_cast<int>(opt.get_int("log-every", o.log_every));
+        o.no_sdf_condition = opt.has("no-sdf-condition");
+        o.no_surface_loss = opt.has("no-surface-loss");
+        try {
+            o.validate();
+        } catch (const InvalidArgument& e) {
+            throw UsageError(e.what());
+        }
+    }
+    setup.progress_bar = isatty(STDERR_FILENO) != 0;
+    setup.make_validation = train::make_validation;
+    Context ctx(opt.get("device"));
+    std::cerr << "device: " << ctx.device().name << "\n";
+    train::run_training(ctx, setup);
+    return kExitOk;
+}
+
+} // namespace gcray::cli

@@ -1,0 +1,76 @@
+// BatchSource: seeded, position-free training batches (batch_source.hpp).
+#include "train/batch_source.hpp"
+
+#include "model/diffusion/sampler.hpp"
+#include "model/scenes/random.hpp"
+#include "runtime/error.hpp"
+
+#include <string>
+
+namespace gcray::train {
+
+namespace {
+
+// Sub-streams of a step's seed.
+constexpr std::uint64_t kShapeStream = 0, kExampleStream = 1, kNoiseStream = 2;
+
+std::uint64_t step_seed(std::uint64_t run_seed, std::int64_t step) {
+    return scenes::derive_seed(scenes::derive_seed(run_seed, 0x7261696eull /* "rain" */),
+                               static_cast<std::uint64_t>(step));
+}
+
+} // namespace
+
+BatchSource::BatchSource(const std::vector<data::TrainingScene>& scenes,
+                         const TrainOptions& options, const net::ModelConfig& config)
+    : scenes_(scenes), options_(options), config_(config) {
+    options_.validate();
+    if (scenes_.empty())
+        throw InvalidArgument("BatchSource: the training split has no scenes");
+    for (const data::TrainingScene& s : scenes_) {
+        if (s.views < options_.n_max)
+            throw InvalidArgument("BatchSource: scene " + std::to_string(s.seed) + " has " +
+                                  std::to_string(s.views) + " views, n_max is " +
+                                  std::to_string(options_.n_max));
+        if (s.image_size != config_.image_size || s.patch != config_.patch)
+            throw InvalidArgument(
+                "BatchSource: scene " + std::to_string(s.seed) + " has image_size/patch " +
+                std::to_string(s.image_size) + "/" + std::to_string(s.patch) + ", the model " +
+                std::to_string(config_.image_size) + "/" + std::to_string(config_.patch));
+    }
+}
+
+net::BatchSize BatchSource::size_of(std::int64_t step) const {
+    scenes::SplitMix64 rng(scenes::derive_seed(step_seed(options_.seed, step), kShapeStream));
+    net::BatchSize s;
+    s.B = options_.batch;
+    s.N = options_.n_min + static_cast<int>(rng.below(
+                               static_cast<std::uint64_t>(options_.n_max - options_.n_min + 1)));
+    s.Q = options_.examples.sdf_points();
+    s.E = options_.examples.eik_points();
+    return s;
+}
+
+net::HostBatch BatchSource::batch(std::int64_t step) const {
+    const net::BatchSize s = size_of(step);
+    const std::uint64_t seed = step_seed(options_.seed, step);
+    scenes::SplitMix64 rng(scenes::derive_seed(seed, kExampleStream));
+    std::vector<data::Example> examples;
+    std::vector<int> t;
+    for (int b = 0; b < s.B; ++b) {
+        const data::TrainingScene& scene =
+            scenes_[static_cast<std::size_t>(rng.below(scenes_.size()))];
+        const std::vector<int> views = data::random_views(scene.views, s.N, rng);
+        examples.push_back(data::make_example(scene, views, options_.examples, rng));
+        t.push_back(
+            static_cast<int>(rng.below(static_cast<std::uint64_t>(config_.diffusion.steps))));
+    }
+    const int L = (config_.image_size / config_.patch) * (config_.image_size / config_.patch);
+    std::vector<float> noise(static_cast<std::size_t>(s.B) * static_cast<std::size_t>(s.N) *
+                             static_cast<std::size_t>(L) * 7);
+    diffusion::NormalRng normal(scenes::derive_seed(seed, kNoiseStream));
+    normal.fill(noise);
+    return data::pack_batch(examples, t, noise, config_);
+}
+
+} // namespace gcray::train

@@ -1,0 +1,28 @@
+// Validation while training (issue 9 item 4): on a fixed held-out split (seeds disjoint from
+// training's), for each N of val_views, one fixed view subset per scene; the sampler (DDIM,
+// val_sampler_steps) turns the images into rays, the rays into cameras, and the cameras are
+// scored by the same functions `gcray eval` uses (eval::score_with_failures: rotation acc@15,
+// translation acc@0.1, aligned centre acc@0.1). For the first val_surface_scenes scenes at the
+// middle N: the SDF's L1 error at the held-out samples and the F-score of its mesh.
+#pragma once
+
+#include "io/training_shards.hpp"
+#include "train/trainer.hpp"
+
+#include <vector>
+
+namespace gcray::train {
+
+// The fixed subset of a validation scene for N views.
+std::vector<int> validation_views(const data::TrainingScene& scene, int n);
+
+// Loads (rendering on first use) the validation split of the run and returns the validation.
+ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
+                           const TrainOptions& options);
+
+// The validation on given scenes (tests, `gcray eval`-like tools).
+ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
+                          const std::vector<data::TrainingScene>& scenes,
+                          const TrainOptions& options);
+
+} // namespace gcray::train
