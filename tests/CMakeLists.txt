@@ -115,6 +115,16 @@ if(TARGET gcray_io)
                                                          ENVIRONMENT "${GCRAY_TEST_ENV}")
 endif()
 
+# The training loop (train/) end to end on a small network.
+if(TARGET gcray_train)
+  file(GLOB GCRAY_TRAIN_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/train/test_*.cpp)
+  foreach(src IN LISTS GCRAY_TRAIN_TESTS)
+    get_filename_component(stem ${src} NAME_WE)
+    gcray_add_test(train_${stem} ${src})
+    target_link_libraries(train_${stem} PRIVATE gcray_train)
+  endforeach()
+endif()
+
 # The network against the independent PyTorch reference (tests/reference/): gcray dumps a case,
 # check_model.py recomputes it in float64 and compares every intermediate, loss and gradient.
 if(TARGET gcray_io)

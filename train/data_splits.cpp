@@ -17,7 +17,7 @@ io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::Mode
     p.first_seed = split == "train" ? 0 : o.val_first_seed;
     p.scenes = split == "train" ? o.train_scenes : o.val_scenes;
     p.shard_size = 500;
-    p.views = 8;
+    p.views = o.scene_views;
     p.source.image_size = c.image_size;
     p.source.patch = c.patch;
     p.source.render_size = o.render_size;

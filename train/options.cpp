@@ -23,6 +23,7 @@ void visit_fields(Options& o, Visit&& f) {
     f("val_scenes", o.val_scenes);
     f("val_first_seed", o.val_first_seed);
     f("render_size", o.render_size);
+    f("scene_views", o.scene_views);
     f("examples.sdf_near", o.examples.sdf_near);
     f("examples.sdf_uniform", o.examples.sdf_uniform);
     f("examples.eik_near", o.examples.eik_near);
@@ -69,6 +70,7 @@ void TrainOptions::validate() const {
     examples.validate();
     require(batch >= 1 && batch <= 64, "batch must be in [1, 64]");
     require(n_min >= 2 && n_max <= 8 && n_min <= n_max, "need 2 <= n_min <= n_max <= 8");
+    require(scene_views >= n_max && scene_views <= 8, "scene_views must be in [n_max, 8]");
     require(steps >= 1 && warmup_steps >= 0, "steps must be >= 1 and warmup_steps >= 0");
     require(std::isfinite(lr) && lr > 0, "lr must be > 0");
     require(min_lr_ratio >= 0 && min_lr_ratio <= 1, "min_lr_ratio must be in [0, 1]");

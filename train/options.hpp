@@ -20,7 +20,8 @@ struct TrainOptions {
     int train_scenes = 20000;
     int val_scenes = 64;
     std::uint64_t val_first_seed = 1000000000ull;
-    int render_size = 128;
+    int render_size = 96;  // renders are cut down to the model's image_size by the crop
+    int scene_views = 8;   // views rendered per scene; subsets of N <= this are drawn
     data::ExampleOptions examples;
 
     // Optimisation: AdamW, linear warmup then cosine decay to min_lr_ratio * lr at `steps`.

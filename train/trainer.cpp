@@ -75,6 +75,20 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
             throw InvalidArgument(run.string() + ": no checkpoint to resume from");
         resume_from = latest->string();
         config = io::checkpoint_config(*resume_from);
+        // The run's recorded config must be the checkpoint's: a checkpoint copied in from another
+        // run is refused, naming what differs.
+        const fs::path config_path = run / "config.json";
+        const net::ModelConfig recorded =
+            net::config_from_json(io::read_file_bytes(config_path.string()), config_path.string());
+        const std::vector<std::string> diff = net::config_differences(config, recorded);
+        if (!diff.empty()) {
+            std::string what;
+            for (const std::string& key : diff)
+                what += (what.empty() ? "" : "; ") + key + " is " + net::config_value(config, key) +
+                        " in the checkpoint, " + net::config_value(recorded, key) + " in " +
+                        config_path.string();
+            throw InvalidArgument(*resume_from + ": config mismatch: " + what);
+        }
     } else {
         options.validate();
         if (io::latest_train_checkpoint(run))
@@ -226,6 +240,8 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         if (!std::isfinite(loss[net::kLossTotal]))
             throw InvalidArgument("training diverged: the loss is not finite at step " +
                                   std::to_string(step) + " (the last checkpoint is kept)");
+        if (setup.on_step)
+            setup.on_step(step, loss);
         for (int k = 0; k < 5; ++k)
             acc.loss[static_cast<std::size_t>(k)] += loss[static_cast<std::size_t>(k)];
         acc.grad_norm += std::sqrt(static_cast<double>(io.result(norm_h)[0]));

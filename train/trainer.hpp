@@ -17,6 +17,7 @@
 #include <functional>
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 namespace gcray::train {
 
@@ -31,6 +32,8 @@ struct TrainerSetup {
     double resume_hours = -1;    // >= 0: replaces the stored budget on resume
     bool progress_bar = false;   // one rewritten line on a terminal; plain lines otherwise
     std::ostream* out = nullptr; // progress and messages (stderr when null)
+    // Called after every step with the step number and its losses [kLossCount] (tests, tools).
+    std::function<void(std::int64_t step, const std::vector<float>& losses)> on_step;
     // Builds the validation for the run's held-out scenes; null: no validation.
     std::function<ValidateFn(Context& ctx, const net::ModelConfig& config,
                              const TrainOptions& options)>

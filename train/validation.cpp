@@ -51,8 +51,8 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
     const int max_b = net.limits().batch;
     ValRecord record;
     for (const int n : options.val_views) {
-        if (n > c.max_views)
-            continue; // the network takes no more views
+        if (n > c.max_views || scenes.empty() || n > scenes.front().views)
+            continue; // the network takes no more views, or the scenes have fewer
         int subsets = 0;
         double rot = 0, trans = 0, centre = 0;
         for (std::size_t first = 0; first < scenes.size();

@@ -1,0 +1,183 @@
+// The training loop (train/trainer.hpp) on a small network: it overfits one scene (L_diff and
+// L_sdf fall 100x), the same seed gives bit-identical runs, a run stopped by SIGTERM leaves a
+// loadable checkpoint and resumes to exactly the losses of an uninterrupted run, and resuming
+// refuses a damaged checkpoint or one whose config is not the run's.
+#include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
+#include "io/train_checkpoint.hpp"
+#include "runtime/error.hpp"
+#include "tests/model/tiny_config.hpp"
+#include "tests/support/test_context.hpp"
+#include "train/stop_signal.hpp"
+#include "train/trainer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+
+namespace {
+
+namespace fs = std::filesystem;
+using gcray::train::TrainerSetup;
+
+// tiny's sizes, with an SDF that can hold a small object (the normalised object is 0.15-0.4 wide).
+gcray::net::ModelConfig small_config() {
+    gcray::net::ModelConfig c = gcray::test::tiny_config();
+    c.max_views = 2;
+    c.triplane.channels = 8;
+    c.triplane.resolution = 16;
+    c.triplane.bound = 0.6f;
+    c.sdf.hidden = 32;
+    return c;
+}
+
+class TrainerTest : public ::testing::Test {
+  protected:
+    void SetUp() override {
+        root_ = fs::temp_directory_path() /
+                ("gcray-trainer-" + std::to_string(std::random_device{}()));
+        fs::create_directories(root_);
+    }
+    void TearDown() override {
+        std::error_code ec;
+        fs::remove_all(root_, ec);
+        gcray::train::clear_stop_request();
+    }
+
+    // One scene of two views, N = 2: the data a run can memorise.
+    TrainerSetup setup(const std::string& run, int steps) {
+        TrainerSetup s;
+        s.run_dir = root_ / run;
+        s.config = small_config();
+        auto& o = s.options;
+        o.data_dir = (root_ / "data").string();
+        o.train_scenes = 1;
+        o.val_scenes = 1;
+        o.render_size = 64;
+        o.scene_views = 2;
+        o.n_min = o.n_max = 2;
+        o.batch = 2;
+        o.steps = steps;
+        o.warmup_steps = 10;
+        o.lr = 2e-3f;
+        o.ema_decay = 0.9f;
+        o.validate_every = 0;
+        o.log_every = 10;
+        o.examples.sdf_near = 96;
+        o.examples.sdf_uniform = 32;
+        o.examples.eik_near = 16;
+        o.examples.eik_uniform = 16;
+        o.examples.cube_bound = 0.6;
+        std::ostringstream* sink = new std::ostringstream;
+        sinks_.emplace_back(sink);
+        s.out = sink;
+        return s;
+    }
+
+    // Runs and returns the per-step losses.
+    std::map<std::int64_t, std::vector<float>> run(TrainerSetup s,
+                                                   std::int64_t raise_sigterm_at = -1) {
+        std::map<std::int64_t, std::vector<float>> losses;
+        s.on_step = [&](std::int64_t step, const std::vector<float>& l) {
+            losses[step] = l;
+            if (step == raise_sigterm_at)
+                std::raise(SIGTERM);
+        };
+        result_ = gcray::train::run_training(gcray::test::context(), s);
+        return losses;
+    }
+
+    fs::path root_;
+    std::vector<std::unique_ptr<std::ostringstream>> sinks_;
+    gcray::train::TrainResult result_;
+};
+
+TEST_F(TrainerTest, OverfitsOneScene) {
+    const auto losses = run(setup("overfit", 400));
+    auto mean = [&](std::int64_t from, std::int64_t to, int k) {
+        double sum = 0;
+        for (std::int64_t s = from; s <= to; ++s)
+            sum += losses.at(s)[static_cast<std::size_t>(k)];
+        return sum / static_cast<double>(to - from + 1);
+    };
+    const double diff0 = mean(1, 5, gcray::net::kLossDiff), diff1 = mean(391, 400, gcray::net::kLossDiff);
+    const double sdf0 = mean(1, 5, gcray::net::kLossSdf), sdf1 = mean(391, 400, gcray::net::kLossSdf);
+    std::cout << "L_diff " << diff0 << " -> " << diff1 << ", L_sdf " << sdf0 << " -> " << sdf1
+              << "\n";
+    EXPECT_LT(diff1, diff0 / 100);
+    EXPECT_LT(sdf1, sdf0 / 100);
+}
+
+TEST_F(TrainerTest, SameSeedSameRunAndSigtermResumesExactly) {
+    const auto whole = run(setup("whole", 30));
+    ASSERT_EQ(whole.size(), 30u);
+    const std::string weights = (root_ / "whole" / "weights.safetensors").string();
+    ASSERT_TRUE(fs::exists(weights));
+
+    const auto again = run(setup("again", 30));
+    for (const auto& [step, l] : whole)
+        EXPECT_TRUE(gcray::test::bit_identical(l, again.at(step))) << "step " << step;
+
+    // SIGTERM at step 12: a checkpoint at 12 that loads as weights, then --resume.
+    const auto first = run(setup("split", 30), 12);
+    EXPECT_EQ(result_.outcome, gcray::train::TrainOutcome::stopped);
+    EXPECT_EQ(result_.step, 12);
+    gcray::train::clear_stop_request();
+    const fs::path ck = gcray::io::train_checkpoint_path(root_ / "split", 12);
+    ASSERT_TRUE(fs::exists(ck));
+    {
+        gcray::net::GCRayNet probe(gcray::test::context(), gcray::io::checkpoint_config(ck.string()),
+                                   {2, 128, 32});
+        EXPECT_NO_THROW(gcray::io::load_weights(gcray::test::context(), probe, ck.string()));
+    }
+    TrainerSetup resume = setup("split", 30);
+    resume.resume = true;
+    const auto second = run(resume);
+    EXPECT_EQ(result_.outcome, gcray::train::TrainOutcome::finished);
+    ASSERT_EQ(first.size(), 12u);
+    ASSERT_EQ(second.size(), 18u);
+    for (const auto& [step, l] : second)
+        EXPECT_TRUE(gcray::test::bit_identical(l, whole.at(step))) << "step " << step;
+    EXPECT_EQ(gcray::io::read_file_bytes((root_ / "split" / "weights.safetensors").string()),
+              gcray::io::read_file_bytes(weights));
+}
+
+TEST_F(TrainerTest, ResumeRefusesDamagedAndForeignCheckpoints) {
+    run(setup("a", 5));
+    // A fresh run into a folder that holds one is refused.
+    EXPECT_THROW(run(setup("a", 5)), gcray::InvalidArgument);
+    // Truncated: the only checkpoint is unusable, so resuming fails naming it.
+    const fs::path ck = gcray::io::train_checkpoint_path(root_ / "a", 5);
+    const std::string bytes = gcray::io::read_file_bytes(ck.string());
+    {
+        std::ofstream out(ck, std::ios::binary | std::ios::trunc);
+        out << bytes.substr(0, bytes.size() - 100);
+    }
+    TrainerSetup resume = setup("a", 10);
+    resume.resume = true;
+    try {
+        run(resume);
+        ADD_FAILURE() << "a truncated checkpoint was accepted";
+    } catch (const gcray::InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("step_00000005"), std::string::npos) << e.what();
+    }
+    // Another config's checkpoint copied into the run.
+    TrainerSetup other = setup("b", 5);
+    other.config.sdf.hidden = 16;
+    run(other);
+    std::ofstream(ck, std::ios::binary | std::ios::trunc)
+        << gcray::io::read_file_bytes(gcray::io::train_checkpoint_path(root_ / "b", 5).string());
+    try {
+        run(resume);
+        ADD_FAILURE() << "a checkpoint of another config was accepted";
+    } catch (const gcray::InvalidArgument& e) {
+        EXPECT_NE(std::string(e.what()).find("sdf.hidden"), std::string::npos) << e.what();
+    }
+}
+
+} // namespace
