@@ -275,15 +275,17 @@ Eigen::Matrix3d procrustes(const RayBundle& rays, const Eigen::Matrix3d& K,
     return svd.matrixU() * D * svd.matrixV().transpose();
 }
 
-// Procrustes residual sum_k |R b_k - a_k|^2 = 2 n - 2 tr(R M^T) at the best R for K(f).
-Eigen::Matrix3d centred_K(const RayBundle& rays, double f) {
+// Square pixels, no skew, focal f, principal point pp.
+Eigen::Matrix3d focal_K(double f, const Eigen::Vector2d& pp) {
     Eigen::Matrix3d K;
-    K << f, 0.0, 0.5 * rays.width, 0.0, f, 0.5 * rays.height, 0.0, 0.0, 1.0;
+    K << f, 0.0, pp.x(), 0.0, f, pp.y(), 0.0, 0.0, 1.0;
     return K;
 }
 
-double focal_residual(const RayBundle& rays, const std::vector<int>& which, double f) {
-    const Eigen::Matrix3d K = centred_K(rays, f);
+// Procrustes residual sum_k |R b_k - a_k|^2 = 2 n - 2 tr(R M^T) at the best R for K(f).
+double focal_residual(const RayBundle& rays, const std::vector<int>& which, double f,
+                      const Eigen::Vector2d& pp) {
+    const Eigen::Matrix3d K = focal_K(f, pp);
     const Eigen::Matrix3d R = procrustes(rays, K, which);
     double sum = 0.0;
     for (int k : which) {
@@ -297,12 +299,13 @@ double focal_residual(const RayBundle& rays, const std::vector<int>& which, doub
 
 // Golden-section search over log f in [f0 / 2, 2 f0], widened while the minimum sits on an end;
 // the residual is smooth and unimodal near the answer, and ~60 steps shrink the bracket to 1e-13.
-double best_focal(const RayBundle& rays, const std::vector<int>& which, double f0) {
+double best_focal(const RayBundle& rays, const std::vector<int>& which, double f0,
+                  const Eigen::Vector2d& pp) {
     double lo = std::log(f0) - std::log(2.0), hi = std::log(f0) + std::log(2.0);
     for (int widen = 0; widen < 8; ++widen) {
-        const double at_lo = focal_residual(rays, which, std::exp(lo));
-        const double at_hi = focal_residual(rays, which, std::exp(hi));
-        const double mid = focal_residual(rays, which, f0);
+        const double at_lo = focal_residual(rays, which, std::exp(lo), pp);
+        const double at_hi = focal_residual(rays, which, std::exp(hi), pp);
+        const double mid = focal_residual(rays, which, f0, pp);
         if (at_lo > mid && at_hi > mid)
             break;
         if (at_lo <= mid)
@@ -312,21 +315,21 @@ double best_focal(const RayBundle& rays, const std::vector<int>& which, double f
     }
     const double g = 0.5 * (std::sqrt(5.0) - 1.0);
     double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
-    double fa = focal_residual(rays, which, std::exp(a)),
-           fb = focal_residual(rays, which, std::exp(b));
+    double fa = focal_residual(rays, which, std::exp(a), pp),
+           fb = focal_residual(rays, which, std::exp(b), pp);
     for (int it = 0; it < 80 && hi - lo > 1e-13; ++it) {
         if (fa < fb) {
             hi = b;
             b = a;
             fb = fa;
             a = hi - g * (hi - lo);
-            fa = focal_residual(rays, which, std::exp(a));
+            fa = focal_residual(rays, which, std::exp(a), pp);
         } else {
             lo = a;
             a = b;
             fa = fb;
             b = lo + g * (hi - lo);
-            fb = focal_residual(rays, which, std::exp(b));
+            fb = focal_residual(rays, which, std::exp(b), pp);
         }
     }
     return std::exp(0.5 * (lo + hi));
@@ -345,6 +348,13 @@ NearestPoint centre_of(const RayBundle& rays, const std::vector<int>& which) {
 
 RaysToCameraResult rays_to_camera(const RayBundle& input, const RaysToCameraOptions& options) {
     validate_rays(input);
+    if (options.principal_point) {
+        if (!options.principal_point->allFinite())
+            throw InvalidArgument("rays_to_camera: the principal point is not finite");
+        if (options.known_K || options.intrinsics != IntrinsicsModel::FocalOnly)
+            throw InvalidArgument("rays_to_camera: a principal point is only used by FocalOnly "
+                                  "without a known K");
+    }
     RayBundle rays = input;
     canonicalize(rays);
 
@@ -372,8 +382,10 @@ RaysToCameraResult rays_to_camera(const RayBundle& input, const RaysToCameraOpti
         cam.K = fit.K;
         cam.R = fit.R;
         if (options.intrinsics == IntrinsicsModel::FocalOnly) {
-            cam.K = centred_K(rays,
-                              best_focal(rays, fit.inliers, std::sqrt(fit.K(0, 0) * fit.K(1, 1))));
+            const Eigen::Vector2d pp = options.principal_point.value_or(
+                Eigen::Vector2d(0.5 * rays.width, 0.5 * rays.height));
+            cam.K = focal_K(best_focal(rays, fit.inliers, std::sqrt(fit.K(0, 0) * fit.K(1, 1)), pp),
+                            pp);
             cam.R = procrustes(rays, cam.K, fit.inliers);
         }
         out.report.homography = true;

@@ -19,9 +19,10 @@ enum class IntrinsicsModel {
     // field of view a principal-point shift and a tilt of R look alike, so noise in the rays
     // moves R much more than with the prior below (about 10x at fov 30-50 degrees).
     Full,
-    // Principal point at the image centre, square pixels, no skew (as Camera::look_at and our
-    // renders): only f, found by minimising the Procrustes residual over f from the
-    // homography's estimate. Noise then costs about as much rotation as with a known K.
+    // Principal point known (RaysToCameraOptions::principal_point; by default the image centre,
+    // as Camera::look_at and our renders), square pixels, no skew: only f, found by minimising
+    // the Procrustes residual over f from the homography's estimate. Noise then costs about as
+    // much rotation as with a known K.
     FocalOnly,
 };
 
@@ -30,6 +31,11 @@ struct RaysToCameraOptions {
     // homography (K upper triangular with positive diagonal, K(2, 2) = 1).
     std::optional<Eigen::Matrix3d> known_K;
     IntrinsicsModel intrinsics = IntrinsicsModel::Full;
+    // FocalOnly's principal point in pixels; nullopt = the image centre (width / 2, height / 2).
+    // A crop of an image moves it off the centre (model/data's crop: K' = diag(s, s, 1) T K), and
+    // assuming the centre then tilts R by about atan(offset / f). Only FocalOnly without a known
+    // K uses it; giving it with the other paths is an error rather than silently ignored.
+    std::optional<Eigen::Vector2d> principal_point;
     // RANSAC inlier threshold on the plane z = 1 of a frame whose z axis is the rays' mean
     // direction: about the angular error in radians near the image centre.
     double ransac_threshold = 0.05;
@@ -60,7 +66,8 @@ struct RaysToCameraResult {
 // moments need not be orthogonal (model output): both are canonicalised first. Throws
 // InvalidArgument for fewer than 4 rays, non-finite values, zero-length directions, (nearly)
 // parallel rays, rays spread over more than a hemisphere, mirror-imaged rays (no rotation maps
-// the pixel grid onto them), too few homography inliers, or a non-finite or singular known K.
+// the pixel grid onto them), too few homography inliers, a non-finite or singular known K, or a
+// principal point that is not finite or given to a path other than FocalOnly.
 RaysToCameraResult rays_to_camera(const RayBundle& rays, const RaysToCameraOptions& options = {});
 
 } // namespace gcray::geom

@@ -1,6 +1,6 @@
 // Rays back to cameras: exact round trips on random cameras (homography and Procrustes), a
-// general K, RANSAC against outlier rays, errors that stay small and grow smoothly with ray
-// noise, and degenerate input that must throw.
+// general K, FocalOnly with a given off-centre principal point, RANSAC against outlier rays,
+// errors that stay small and grow smoothly with ray noise, and degenerate input that must throw.
 #include "model/geometry/rays_to_camera.hpp"
 
 #include "geometry_fixtures.hpp"
@@ -16,6 +16,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace gcray::geom {
@@ -199,6 +200,84 @@ TEST(RaysToCamera, FocalOnlyRoundTrip) {
     }
 }
 
+// The camera of a crop (model/data's crop): the principal point moved off the image centre by up
+// to 16 pixels each way, as a crop box not centred on the original principal point does.
+Camera off_centre(Camera cam, std::mt19937_64& rng) {
+    std::uniform_real_distribution<double> shift(-16.0, 16.0);
+    cam.K(0, 2) += shift(rng);
+    cam.K(1, 2) += shift(rng);
+    return cam;
+}
+
+// FocalOnly with the principal point given: exact on exact rays, where assuming the centre is not.
+TEST(RaysToCamera, FocalOnlyGivenPrincipalPointRoundTrip) {
+    std::mt19937_64 rng(18);
+    double worst_centred_assumption = 0.0;
+    for (int trial = 0; trial < 20; ++trial) {
+        const Camera cam = off_centre(random_camera(rng), rng);
+        const RayBundle rays = camera_to_rays(cam, kS);
+        RaysToCameraOptions options;
+        options.intrinsics = IntrinsicsModel::FocalOnly;
+        options.principal_point = Eigen::Vector2d(cam.K(0, 2), cam.K(1, 2));
+        const RaysToCameraResult got = rays_to_camera(rays, options);
+        const PoseError e = pose_error(cam, got.camera);
+        EXPECT_LT(e.rotation_deg, 1e-6);
+        EXPECT_LT(e.centre, 1e-9);
+        EXPECT_LT(e.focal_rel, 1e-9);
+        EXPECT_LT(got.report.direction_max_deg, 1e-6);
+        EXPECT_EQ(got.camera.K(0, 2), cam.K(0, 2));
+        EXPECT_EQ(got.camera.K(1, 2), cam.K(1, 2));
+        EXPECT_EQ(got.camera.K(0, 1), 0.0);
+        EXPECT_EQ(got.camera.K(0, 0), got.camera.K(1, 1));
+        options.principal_point.reset();
+        worst_centred_assumption =
+            std::max(worst_centred_assumption,
+                     pose_error(cam, rays_to_camera(rays, options).camera).rotation_deg);
+    }
+    // Without it the centre is assumed and R tilts by up to ~atan(16 / f) ~ 10 degrees.
+    std::printf("off-centre principal point assumed at the centre: worst rotation %.3g deg\n",
+                worst_centred_assumption);
+    EXPECT_GT(worst_centred_assumption, 1.0);
+}
+
+// Noise costs FocalOnly with a given principal point what it costs FocalOnly on centred cameras:
+// the same 20 cameras and unit noise draws at sigma = 0.01, the principal point moved for the
+// first. The full-K homography on the moved cameras is the comparison that loses.
+TEST(RaysToCamera, FocalOnlyGivenPrincipalPointNoise) {
+    constexpr int kCameras = 20;
+    constexpr double kSigma = 0.01;
+    std::mt19937_64 rng(19);
+    PoseError centred, given, full;
+    for (int i = 0; i < kCameras; ++i) {
+        const Camera cam = random_camera(rng);
+        const Camera moved = off_centre(cam, rng);
+        const std::vector<Eigen::Vector3d> noise = unit_noise(rng, kS * kS);
+        RaysToCameraOptions options;
+        options.intrinsics = IntrinsicsModel::FocalOnly;
+        const PoseError a = pose_error(
+            cam, rays_to_camera(noisy(camera_to_rays(cam, kS), kSigma, noise), options).camera);
+        const RayBundle moved_rays = noisy(camera_to_rays(moved, kS), kSigma, noise);
+        options.principal_point = Eigen::Vector2d(moved.K(0, 2), moved.K(1, 2));
+        const PoseError b = pose_error(moved, rays_to_camera(moved_rays, options).camera);
+        const PoseError c = pose_error(moved, rays_to_camera(moved_rays).camera);
+        for (auto [sum, e] :
+             {std::pair<PoseError*, PoseError>{&centred, a}, {&given, b}, {&full, c}}) {
+            sum->rotation_deg += e.rotation_deg / kCameras;
+            sum->centre += e.centre / kCameras;
+            sum->focal_rel += e.focal_rel / kCameras;
+        }
+    }
+    std::printf("sigma %.2f, mean rotation / centre / focal: focal only centred %.4f deg %.5f "
+                "%.4f%% | given pp %.4f deg %.5f %.4f%% | full K %.4f deg %.5f %.4f%%\n",
+                kSigma, centred.rotation_deg, centred.centre, 100 * centred.focal_rel,
+                given.rotation_deg, given.centre, 100 * given.focal_rel, full.rotation_deg,
+                full.centre, 100 * full.focal_rel);
+    EXPECT_LT(given.rotation_deg, 1.5 * centred.rotation_deg);
+    EXPECT_LT(given.centre, 1.5 * centred.centre);
+    EXPECT_LT(given.focal_rel, 1.5 * centred.focal_rel + 1e-4);
+    EXPECT_LT(given.rotation_deg, full.rotation_deg);
+}
+
 // sigma in {0.001, 0.003, 0.01, 0.03} on the same 20 cameras and unit noise draws, for the full-K
 // homography, the focal-only prior and Procrustes with the true K. Required: small errors at
 // sigma = 0.001 and 0.01 (bounds below, 2-2.5x the measured means), and growth with sigma that
@@ -335,6 +414,18 @@ TEST(RaysToCamera, DegenerateInputThrows) {
     not_finite.known_K = cam.K;
     (*not_finite.known_K)(0, 0) = nan;
     expect_invalid(good, "known K", not_finite);
+
+    RaysToCameraOptions pp_full; // the full homography estimates the principal point itself
+    pp_full.principal_point = Eigen::Vector2d(30.0, 33.0);
+    expect_invalid(good, "only used by FocalOnly", pp_full);
+    RaysToCameraOptions pp_known = known;
+    pp_known.intrinsics = IntrinsicsModel::FocalOnly;
+    pp_known.principal_point = Eigen::Vector2d(30.0, 33.0);
+    expect_invalid(good, "only used by FocalOnly", pp_known);
+    RaysToCameraOptions pp_nan;
+    pp_nan.intrinsics = IntrinsicsModel::FocalOnly;
+    pp_nan.principal_point = Eigen::Vector2d(nan, 33.0);
+    expect_invalid(good, "principal point is not finite", pp_nan);
 }
 
 } // namespace
