@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <climits>
+#include <cmath>
 #include <string>
 
 namespace gcray::ops {
@@ -236,11 +237,19 @@ void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& sdf, const Tensor
 
 void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& planes,
               const Tensor& params, int G, const SdfTunables* tunables) {
+    sdf_grid(ctx, d, grid, planes, params, G, d.plane.bound, tunables);
+}
+
+void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& planes,
+              const Tensor& params, int G, float lattice_bound, const SdfTunables* tunables) {
     const char* op = "sdf_grid";
     const Config c = resolve(ctx.device(), d, tunables, op);
     if (G < 2 || G > kSdfMaxGrid)
         throw InvalidArgument(str(op) + "grid size " + std::to_string(G) + " not in [2, " +
                               std::to_string(kSdfMaxGrid) + "]");
+    if (!(std::isfinite(lattice_bound) && lattice_bound > 0.f))
+        throw InvalidArgument(str(op) + "lattice bound must be finite and > 0, got " +
+                              std::to_string(lattice_bound));
     const long long total = static_cast<long long>(G) * G * G;
     const std::size_t n_planes = plane_elements(d);
     require_elements(planes, d.plane.batch * n_planes, DType::f32, op, "planes");
@@ -248,7 +257,7 @@ void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& 
     require_elements(grid, static_cast<std::size_t>(d.plane.batch * total), DType::f32, op, "grid");
     const Kernel& k = kernel(ctx, c, "sdf_grid");
     const std::size_t local = local_size(k, c.tun.work_group);
-    const float step = 2.f * d.plane.bound / static_cast<float>(G - 1);
+    const float step = 2.f * lattice_bound / static_cast<float>(G - 1);
     // One scene per launch series: a scene's lattice index fits the kernel's int (G^3 <= 2^30),
     // the batch's may not; the scene's planes and grid are views, so nothing is copied.
     for (int b = 0; b < d.plane.batch; ++b) {
@@ -259,7 +268,7 @@ void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& 
             const int count = static_cast<int>(std::min<long long>(c.tun.grid_slab, total - first));
             const std::size_t items = (static_cast<std::size_t>(count) + c.pb - 1) / c.pb;
             ctx.launch(k, Range(items), Range(local), gr, pl, params, G, static_cast<int>(first),
-                       count, d.plane.resolution, coord_scale(d), coord_offset(d), d.plane.bound,
+                       count, d.plane.resolution, coord_scale(d), coord_offset(d), lattice_bound,
                        step, d.beta);
         }
     }

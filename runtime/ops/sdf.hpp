@@ -98,6 +98,12 @@ void sdf_forward(Context& ctx, const SdfDesc& d, const Tensor& sdf, const Tensor
 // watchdogs).
 void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& planes,
               const Tensor& params, int G, const SdfTunables* tunables = nullptr);
+// The same G^3 lattice over [-L, L]^3 with L = lattice_bound (> 0, finite) instead of the planes'
+// cube: a tighter cube around an object gives marching cubes finer cells at the same G; where
+// L > B the lattice reaches past the planes, which read their clamped border there.
+void sdf_grid(Context& ctx, const SdfDesc& d, const Tensor& grid, const Tensor& planes,
+              const Tensor& params, int G, float lattice_bound,
+              const SdfTunables* tunables = nullptr);
 
 // f32 elements of the workspace sdf_backward needs for P points per scene (the triplane
 // backward's included, when d_planes is wanted; asking for it always is simplest).

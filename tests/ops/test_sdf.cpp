@@ -1,11 +1,12 @@
 // The fused triplane-lookup + MLP SDF decoder against a double-precision host reference: forward
 // (sdf and features) over odd shapes, both reduce modes, H 64 and 24, 2 and 3 hidden layers, with
-// points inside and outside the cube; the grid mode on odd lattices; the backward (d_params,
-// d_points, d_planes, the feature gradient) against central finite differences of
-// L = sum(w * sdf) + sum(v * features) and against the analytic host backward over several
-// chunks and segments; += / = semantics; bit-identical repeats; sentinel guards; argument errors;
-// hidden width 256 and 4 hidden layers. Batches of B scenes sharing one decoder: per scene against
-// the host, against B unbatched calls, against finite differences, and repeated bit for bit.
+// points inside and outside the cube; the grid mode on odd lattices, also over a cube other than
+// the planes'; the backward (d_params, d_points, d_planes, the feature gradient) against central
+// finite differences of L = sum(w * sdf) + sum(v * features) and against the analytic host
+// backward over several chunks and segments; += / = semantics; bit-identical repeats; sentinel
+// guards; argument errors; hidden width 256 and 4 hidden layers. Batches of B scenes sharing one
+// decoder: per scene against the host, against B unbatched calls, against finite differences,
+// and repeated bit for bit.
 #include "runtime/ops/sdf.hpp"
 #include "runtime/ops/triplane.hpp"
 #include "tests/support/slice_pool.hpp"
@@ -317,12 +318,14 @@ INSTANTIATE_TEST_SUITE_P(Shapes, SdfForward, ::testing::ValuesIn(kShapes),
 
 // ---- Grid mode ----
 
-class SdfGrid : public ::testing::TestWithParam<std::tuple<Shape, int>> {};
+// (shape, G, lattice bound as a multiple of the planes' bound; 0 = the overload without one)
+class SdfGrid : public ::testing::TestWithParam<std::tuple<Shape, int, float>> {};
 
 TEST_P(SdfGrid, MatchesHostReference) {
     Context& ctx = test::context();
     const Shape shape = std::get<0>(GetParam());
     const int G = std::get<1>(GetParam());
+    const float lattice = std::get<2>(GetParam());
     const Problem pr = make_problem(shape, 202);
     const Device dev = upload(ctx, pr);
     const std::size_t n = static_cast<std::size_t>(G) * G * G;
@@ -330,12 +333,15 @@ TEST_P(SdfGrid, MatchesHostReference) {
     test::upload_guarded(ctx, grid, {});
     ops::SdfTunables tun = ops::sdf_default_tunables(ctx.device());
     tun.grid_slab = 101; // several slabs that do not align with rows or planes of the lattice
-    ops::sdf_grid(ctx, pr.d, grid.view, dev.planes, dev.params, G, &tun);
+    const float B = lattice > 0.f ? lattice * pr.d.plane.bound : pr.d.plane.bound;
+    if (lattice > 0.f)
+        ops::sdf_grid(ctx, pr.d, grid.view, dev.planes, dev.params, G, B, &tun);
+    else
+        ops::sdf_grid(ctx, pr.d, grid.view, dev.planes, dev.params, G, &tun);
     const std::vector<float> got = test::download_guarded(ctx, grid);
 
     // The lattice coordinates as the kernel rounds them: one fma from -B in float.
     const HostSdf h = host_of(pr);
-    const float B = pr.d.plane.bound;
     const float step = 2.f * B / static_cast<float>(G - 1);
     std::vector<double> ref(n);
     for (int z = 0; z < G; ++z)
@@ -363,11 +369,18 @@ TEST_P(SdfGrid, MatchesHostReference) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Lattices, SdfGrid,
-                         ::testing::Values(std::make_tuple(kShapes[2], 9),
-                                           std::make_tuple(kShapes[1], 17)),
+                         ::testing::Values(std::make_tuple(kShapes[2], 9, 0.f),
+                                           std::make_tuple(kShapes[1], 17, 0.f),
+                                           // Finer cells inside the planes' cube.
+                                           std::make_tuple(kShapes[1], 17, 0.6f),
+                                           // Past the planes: their clamped border.
+                                           std::make_tuple(kShapes[2], 9, 1.3f)),
                          [](const auto& pi) {
+                             const float L = std::get<2>(pi.param);
                              return name_of(std::get<0>(pi.param)) + "_G" +
-                                    std::to_string(std::get<1>(pi.param));
+                                    std::to_string(std::get<1>(pi.param)) +
+                                    (L > 0.f ? "_L" + std::to_string(static_cast<int>(L * 10))
+                                             : "");
                          });
 
 // ---- Backward ----
@@ -788,6 +801,12 @@ TEST(SdfErrors, RejectsBadArguments) {
     Tensor grid = ctx.tensor({9 * 9 * 9 - 1});
     expect_invalid([&] { ops::sdf_grid(ctx, pr.d, grid, dev.planes, dev.params, 9); }, "grid");
     expect_invalid([&] { ops::sdf_grid(ctx, pr.d, grid, dev.planes, dev.params, 1); }, "grid size");
+    Tensor grid9 = ctx.tensor({9 * 9 * 9});
+    expect_invalid([&] { ops::sdf_grid(ctx, pr.d, grid9, dev.planes, dev.params, 9, 0.f); },
+                   "lattice bound");
+    expect_invalid(
+        [&] { ops::sdf_grid(ctx, pr.d, grid9, dev.planes, dev.params, 9, std::nanf("")); },
+        "lattice bound");
     expect_invalid(
         [&] {
             ops::sdf_backward(ctx, pr.d, nullptr, nullptr, d_params, ws, sdf, nullptr, dev.points,
