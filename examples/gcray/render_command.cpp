@@ -4,8 +4,8 @@
 #include "examples/gcray/commands.hpp"
 
 #include "io/dataset.hpp"
-#include "io/marching_cubes.hpp"
 #include "io/mesh_io.hpp"
+#include "io/sdf_mesh.hpp"
 #include "model/data/scene_source.hpp"
 #include "model/geometry/mesh_normalize.hpp"
 #include "model/render/device_mesh.hpp"
@@ -156,19 +156,6 @@ int check_dataset(const fs::path& out, bool json) {
     return kExitOk;
 }
 
-geom::TriangleMesh procedural_mesh(const scenes::ProceduralObject& object, int G) {
-    const double bound = 1.05; // the object lies in the unit sphere
-    std::vector<double> values(static_cast<std::size_t>(G) * static_cast<std::size_t>(G) *
-                               static_cast<std::size_t>(G));
-    const double h = 2 * bound / (G - 1);
-    std::size_t n = 0;
-    for (int z = 0; z < G; ++z)
-        for (int y = 0; y < G; ++y)
-            for (int x = 0; x < G; ++x)
-                values[n++] = object.evaluate({-bound + x * h, -bound + y * h, -bound + z * h});
-    return io::marching_cubes(values, G, bound);
-}
-
 } // namespace
 
 int run_render(const std::vector<std::string>& raw_args) {
@@ -276,7 +263,7 @@ int run_render(const std::vector<std::string>& raw_args) {
             info.seed = job.seed;
             info.gt_surface = "object.json"; // exact; mesh.ply is approximate
             if (gt_res > 0)
-                scene.mesh = procedural_mesh(*scene.object, static_cast<int>(gt_res));
+                scene.mesh = io::procedural_mesh(*scene.object, static_cast<int>(gt_res));
         } else {
             geom::TriangleMesh mesh = io::read_mesh(job.mesh);
             geom::normalize_to_unit_sphere(mesh);
