@@ -10,6 +10,7 @@
 #include "model/net/batch.hpp"
 #include "runtime/error.hpp"
 #include "tests/model/tiny_config.hpp"
+#include "tests/model/tiny_net.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -76,11 +77,7 @@ TEST(SdfMesh, NetworkMeshIsMarchingCubesOfItsGrid) {
     const net::ModelConfig c = tiny_config();
     net::GCRayNet net(ctx, c, net::Limits{2, 1, 1});
     net.initialize(3);
-    std::vector<float> p = ctx.read<float>(net.store().params_flat());
-    const std::vector<float> r = random_floats(p.size(), 4, -0.1f, 0.1f);
-    for (std::size_t i = 0; i < p.size(); ++i)
-        p[i] += r[i];
-    ctx.write(net.store().params_flat(), p);
+    perturb_parameters(ctx, net, 4);
     const net::BatchSize s{2, 2, 1, 1};
     net::upload_batch(ctx, net.inputs(s), net::synthetic_batch(c, s, 5));
     net.encode(ctx, s);

@@ -17,6 +17,7 @@
 #include "runtime/error.hpp"
 #include "runtime/ops/sdf.hpp"
 #include "tests/model/tiny_config.hpp"
+#include "tests/model/tiny_net.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -165,11 +166,7 @@ struct TinyNet {
     net::GCRayNet net;
     explicit TinyNet(Context& ctx, int batch = 2) : net(ctx, c, net::Limits{batch, 1, 1}) {
         net.initialize(3);
-        std::vector<float> p = ctx.read<float>(net.store().params_flat());
-        const std::vector<float> r = random_floats(p.size(), 4, -0.1f, 0.1f);
-        for (std::size_t i = 0; i < p.size(); ++i)
-            p[i] += r[i];
-        ctx.write(net.store().params_flat(), p);
+        perturb_parameters(ctx, net, 4);
     }
 };
 

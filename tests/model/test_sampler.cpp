@@ -5,6 +5,7 @@
 #include "model/diffusion/schedule.hpp"
 #include "model/net/batch.hpp"
 #include "tests/model/tiny_config.hpp"
+#include "tests/model/tiny_net.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
@@ -85,13 +86,7 @@ TEST(Diffusion, SampledRaysAreValidAndReproducible) {
     const net::ModelConfig c = tiny_config();
     net::GCRayNet net(ctx, c, net::Limits{2, 1, 1});
     net.initialize(3);
-    { // non-zero output layers, so the sampler's updates matter
-        std::vector<float> p = ctx.read<float>(net.store().params_flat());
-        const std::vector<float> r = random_floats(p.size(), 4, -0.1f, 0.1f);
-        for (std::size_t i = 0; i < p.size(); ++i)
-            p[i] += r[i];
-        ctx.write(net.store().params_flat(), p);
-    }
+    perturb_parameters(ctx, net, 4); // non-zero output layers, so the sampler's updates matter
     const net::BatchSize s{2, 3, 1, 1};
     net::upload_batch(ctx, net.inputs(s), net::synthetic_batch(c, s, 5));
     for (diffusion::SamplerKind kind :
