@@ -25,6 +25,7 @@ BatchSource::BatchSource(const std::vector<data::TrainingScene>& scenes,
                          const TrainOptions& options, const net::ModelConfig& config)
     : scenes_(scenes), options_(options), config_(config) {
     options_.validate();
+    options_.examples = example_options(options_, config_);
     if (scenes_.empty())
         throw InvalidArgument("BatchSource: the training split has no scenes");
     for (const data::TrainingScene& s : scenes_) {

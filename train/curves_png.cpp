@@ -108,9 +108,9 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
             prev = p;
             have_prev = true;
         }
-        cv::line(img, {plot.x + plot.width - 120, legend_y - 4},
-                 {plot.x + plot.width - 100, legend_y - 4}, s.colour, 2);
-        cv::putText(img, s.label, {plot.x + plot.width - 95, legend_y}, cv::FONT_HERSHEY_SIMPLEX,
+        cv::line(img, {plot.x + plot.width - 150, legend_y - 4},
+                 {plot.x + plot.width - 130, legend_y - 4}, s.colour, 2);
+        cv::putText(img, s.label, {plot.x + plot.width - 125, legend_y}, cv::FONT_HERSHEY_SIMPLEX,
                     0.4, s.colour, 1, cv::LINE_AA);
         legend_y += 15;
     }

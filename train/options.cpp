@@ -28,7 +28,6 @@ void visit_fields(Options& o, Visit&& f) {
     f("examples.sdf_uniform", o.examples.sdf_uniform);
     f("examples.eik_near", o.examples.eik_near);
     f("examples.eik_uniform", o.examples.eik_uniform);
-    f("examples.cube_bound", o.examples.cube_bound);
     f("examples.eik_jitter", o.examples.eik_jitter);
     f("seed", o.seed);
     f("batch", o.batch);
@@ -84,6 +83,12 @@ void TrainOptions::validate() const {
         require(n >= 2 && n <= 8, "val_views must be in [2, 8]");
     require(val_sampler_steps >= 1 && val_surface_scenes >= 0 && val_grid >= 8,
             "val_sampler_steps >= 1, val_surface_scenes >= 0, val_grid >= 8");
+}
+
+data::ExampleOptions example_options(const TrainOptions& options, const net::ModelConfig& config) {
+    data::ExampleOptions e = options.examples;
+    e.cube_bound = config.triplane.bound;
+    return e;
 }
 
 net::ModelConfig apply_ablations(net::ModelConfig config, const TrainOptions& options) {

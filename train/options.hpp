@@ -20,9 +20,9 @@ struct TrainOptions {
     int train_scenes = 20000;
     int val_scenes = 64;
     std::uint64_t val_first_seed = 1000000000ull;
-    int render_size = 96;  // renders are cut down to the model's image_size by the crop
-    int scene_views = 8;   // views rendered per scene; subsets of N <= this are drawn
-    data::ExampleOptions examples;
+    int render_size = 96;          // renders are cut down to the model's image_size by the crop
+    int scene_views = 8;           // views rendered per scene; subsets of N <= this are drawn
+    data::ExampleOptions examples; // cube_bound is always the config's triplane.bound
 
     // Optimisation: AdamW, linear warmup then cosine decay to min_lr_ratio * lr at `steps`.
     std::uint64_t seed = 0; // initialisation and every batch (batch k depends on seed and k only)
@@ -56,6 +56,9 @@ struct TrainOptions {
     // Throws InvalidArgument naming the field.
     void validate() const;
 };
+
+// The example options of a run with this config: the uniform samples fill the triplane's cube.
+data::ExampleOptions example_options(const TrainOptions& options, const net::ModelConfig& config);
 
 // The config the run trains: `config` with the ablation switches applied.
 net::ModelConfig apply_ablations(net::ModelConfig config, const TrainOptions& options);

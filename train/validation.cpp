@@ -1,9 +1,13 @@
 // Validation on the held-out split: sampler -> rays -> cameras -> eval metrics (validation.hpp).
 #include "train/validation.hpp"
 
+#include "io/sdf_mesh.hpp"
 #include "model/diffusion/sampler.hpp"
 #include "model/eval/evaluation.hpp"
-#include "model/geometry/rays_to_camera.hpp"
+#include "model/infer/cameras_from_rays.hpp"
+#include "model/infer/procedural_truth.hpp"
+#include "model/infer/sdf_grid_evaluator.hpp"
+#include "model/infer/surface_scores.hpp"
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
 #include "train/data_splits.hpp"
@@ -17,20 +21,17 @@ namespace gcray::train {
 
 namespace {
 
-// The cameras of one scene's predicted rays [N S^2, 7]; a view whose rays give no camera is
-// unregistered (nullopt), as a pose source's failure would be.
-std::vector<std::optional<geom::Camera>> predicted_cameras(const float* rays, int N, int S,
-                                                           int image_size) {
-    std::vector<std::optional<geom::Camera>> out;
-    const std::size_t per_view = static_cast<std::size_t>(S) * static_cast<std::size_t>(S) * 7;
-    for (int i = 0; i < N; ++i) {
-        try {
-            const geom::RayBundle b = geom::RayBundle::from_flat(
-                rays + static_cast<std::size_t>(i) * per_view, per_view, S, image_size, image_size);
-            out.push_back(geom::rays_to_camera(b).camera);
-        } catch (const InvalidArgument&) {
-            out.push_back(std::nullopt);
-        }
+// Lattice of the GT meshes: fine enough that CSG edges round off by less than F@0.01's radius.
+constexpr int kGtMeshResolution = 96;
+
+// The principal points of the subset's crops (known without any pose: each crop box moves the
+// renders' image centre), for the focal-only camera fit.
+std::vector<Eigen::Vector2d> principal_points(const data::TrainingScene& scene,
+                                              const std::vector<int>& views) {
+    std::vector<Eigen::Vector2d> out;
+    for (const int v : views) {
+        const Eigen::Matrix3d& K = scene.cameras[static_cast<std::size_t>(v)].K;
+        out.emplace_back(K(0, 2), K(1, 2));
     }
     return out;
 }
@@ -45,11 +46,18 @@ std::vector<int> validation_views(const data::TrainingScene& scene, int n) {
 
 ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<data::TrainingScene>& scenes,
+                          const std::vector<geom::TriangleMesh>& surface,
                           const TrainOptions& options) {
     const net::ModelConfig& c = net.config();
     const int S = c.image_size / c.patch, L = S * S;
     const int max_b = net.limits().batch;
+    const data::ExampleOptions eo = example_options(options, c);
     ValRecord record;
+    // Surfaces: at the middle N of val_views, for the scenes whose GT meshes were given.
+    const int surface_n = options.val_views[options.val_views.size() / 2];
+    infer::SdfGridEvaluator grid(ctx, options.val_grid, c.triplane.bound);
+    double sdf_l1 = 0, f05 = 0, f01 = 0, chamfer = 0;
+    int surfaces = 0;
     for (const int n : options.val_views) {
         if (n > c.max_views || scenes.empty() || n > scenes.front().views)
             continue; // the network takes no more views, or the scenes have fewer
@@ -65,8 +73,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
             for (std::size_t k = 0; k < count; ++k) {
                 const data::TrainingScene& scene = scenes[first + k];
                 scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
-                examples.push_back(
-                    data::make_example(scene, validation_views(scene, n), options.examples, rng));
+                examples.push_back(data::make_example(scene, validation_views(scene, n), eo, rng));
             }
             const std::vector<int> t(count, 0);
             const std::vector<float> noise(count * static_cast<std::size_t>(n * L) * 7, 0.0f);
@@ -78,12 +85,38 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
             so.seed =
                 scenes::derive_seed(options.seed, 0x56414cull + static_cast<std::uint64_t>(n));
             const std::vector<float> rays = diffusion::sample_rays(ctx, net, batch.size, so);
+            // The surface of the first scenes at the surface N, from the planes of this encode.
+            for (std::size_t k = 0; n == surface_n && k < count; ++k) {
+                const std::size_t i = first + k;
+                if (i >= surface.size())
+                    break;
+                const std::vector<float> values =
+                    grid.evaluate(ctx, net, batch.size, static_cast<int>(k));
+                const geom::SimilarityTransform& T = examples[k].to_normalized;
+                sdf_l1 += infer::sdf_l1(values, infer::procedural_sdf_grid(scenes[i].object, T,
+                                                                           grid.resolution(),
+                                                                           grid.bound()));
+                infer::SurfaceScoreOptions so2;
+                so2.samples = 20000;
+                const metrics::SurfaceScores sc =
+                    io::score_sdf_grid(values, grid.resolution(), grid.bound(), surface[i], T, so2);
+                f05 += sc.f_scores[0].f;
+                f01 += sc.f_scores[1].f;
+                chamfer += sc.chamfer_l1;
+                ++surfaces;
+            }
             for (std::size_t k = 0; k < count; ++k) {
                 const data::Example& ex = examples[k];
-                const auto predicted = predicted_cameras(
-                    rays.data() + k * static_cast<std::size_t>(n * L) * 7, n, S, c.image_size);
+                const std::size_t stride = static_cast<std::size_t>(n * L) * 7;
+                const std::vector<float> one(rays.begin() + static_cast<std::ptrdiff_t>(k * stride),
+                                             rays.begin() +
+                                                 static_cast<std::ptrdiff_t>((k + 1) * stride));
+                infer::CameraFromRaysOptions co;
+                co.principal_points = principal_points(scenes[first + k], ex.view_ids);
+                const infer::CamerasFromRays predicted =
+                    infer::cameras_from_rays(one, n, S, c.image_size, co);
                 const eval::PartialScores p = eval::score_with_failures(
-                    predicted, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+                    predicted.cameras, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
                 rot += p.rotation_accuracy();
                 trans += p.translation_accuracy();
                 centre += p.centre_accuracy();
@@ -98,15 +131,29 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
         v.centre = subsets ? centre / subsets : 0;
         record.per_n.push_back(v);
     }
+    if (surfaces > 0) {
+        record.sdf_l1 = sdf_l1 / surfaces;
+        record.f_score_05 = f05 / surfaces;
+        record.f_score_01 = f01 / surfaces;
+        record.chamfer_l1 = chamfer / surfaces;
+    }
     return record;
 }
 
 ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
                            const TrainOptions& options) {
-    auto data =
-        std::make_shared<io::TrainingData>(load_split(ctx, options, config, "val", std::cerr));
-    return [data, options](Context& c, net::GCRayNet& net) {
-        return validate_scenes(c, net, data->scenes, options);
+    struct Held {
+        io::TrainingData data;
+        std::vector<geom::TriangleMesh> meshes; // GT of the first val_surface_scenes scenes
+    };
+    auto held = std::make_shared<Held>();
+    held->data = load_split(ctx, options, config, "val", std::cerr);
+    const std::size_t count = std::min(held->data.scenes.size(),
+                                       static_cast<std::size_t>(options.val_surface_scenes));
+    for (std::size_t i = 0; i < count; ++i)
+        held->meshes.push_back(io::procedural_mesh(held->data.scenes[i].object, kGtMeshResolution));
+    return [held, options](Context& c, net::GCRayNet& net) {
+        return validate_scenes(c, net, held->data.scenes, held->meshes, options);
     };
 }
 

@@ -20,9 +20,11 @@ std::vector<int> validation_views(const data::TrainingScene& scene, int n);
 ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
                            const TrainOptions& options);
 
-// The validation on given scenes (tests, `gcray eval`-like tools).
+// The validation on given scenes (tests, tools); `surface` holds the world-frame GT meshes of
+// the first scenes, whose surfaces are scored (fewer or none: fewer surface scores).
 ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<data::TrainingScene>& scenes,
+                          const std::vector<geom::TriangleMesh>& surface,
                           const TrainOptions& options);
 
 } // namespace gcray::train
