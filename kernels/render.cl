@@ -1,7 +1,8 @@
 // Renderer kernels (DESIGN.md section 7): one work-item per pixel of N views at W x H, writing
 // RGB (albedo * (ambient + diffuse * max(0, n . l))), mask, camera-space depth (z of the hit, 0 for
 // background) and world normals. render_sdf sphere-traces the flat CSG layout of
-// model/scenes/procedural.hpp; render_mesh casts rays through a flattened BVH of triangles.
+// model/scenes/procedural.hpp; render_mesh casts rays through a flattened BVH of triangles. Both
+// colour hits with the solid textures of model/scenes/solid_texture.hpp (solid_albedo).
 //
 // Work-item g covers view g / (W * H), pixel (i, j) = (g % W, (g / W) % H), whose centre is
 // (i + 0.5, j + 0.5). Outputs: rgb, normal [N, H, W, 3]; mask, depth [N, H, W].
@@ -53,6 +54,114 @@ void write_pixel(__global float* rgb, __global float* mask, __global float* dept
     normal[3 * g + 2] = nn.z;
     mask[g] = hit ? 1.f : 0.f;
     depth[g] = hit ? z : 0.f;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Solid textures: the float twin of SolidTexture::albedo (model/scenes/solid_texture.cpp), step
+// for step, on the flat layout documented in solid_texture.hpp. The lattice hashes are 32-bit
+// unsigned integer arithmetic on floor() cells, so they match the host's exactly.
+
+#define TEXTURE_PATTERN_STREAM 64u
+
+uint mix32(uint h) {
+    h ^= h >> 16;
+    h *= 0x7feb352du;
+    h ^= h >> 15;
+    h *= 0x846ca68bu;
+    h ^= h >> 16;
+    return h;
+}
+
+uint lattice_hash(const int ix, const int iy, const int iz, const uint seed) {
+    uint h = mix32(seed ^ 0x9e3779b9u);
+    h = mix32(h ^ (uint)ix);
+    h = mix32(h ^ (uint)iy);
+    return mix32(h ^ (uint)iz);
+}
+
+float hash_unit(const uint h) {
+    return (float)(h >> 8) * (1.f / 16777216.f);
+}
+
+float gradient_dot(const uint h, const float dx, const float dy, const float dz) {
+    const uint b = h & 15u;
+    const float u = b < 8u ? dx : dy;
+    const float v = b < 4u ? dy : (b == 12u || b == 14u ? dx : dz);
+    return ((b & 1u) ? -u : u) + ((b & 2u) ? -v : v);
+}
+
+float fade(const float t) {
+    return t * t * t * (t * (t * 6.f - 15.f) + 10.f);
+}
+
+float gradient_noise(const float3 p, const uint seed) {
+    const float3 c = floor(p);
+    const int ix = (int)c.x, iy = (int)c.y, iz = (int)c.z;
+    const float3 f = p - c;
+    const float3 w = (float3)(fade(f.x), fade(f.y), fade(f.z));
+#define CORNER(i, j, k)                                                                            \
+    gradient_dot(lattice_hash(ix + i, iy + j, iz + k, seed), f.x - i, f.y - j, f.z - k)
+    const float x00 = mix(CORNER(0, 0, 0), CORNER(1, 0, 0), w.x);
+    const float x10 = mix(CORNER(0, 1, 0), CORNER(1, 1, 0), w.x);
+    const float x01 = mix(CORNER(0, 0, 1), CORNER(1, 0, 1), w.x);
+    const float x11 = mix(CORNER(0, 1, 1), CORNER(1, 1, 1), w.x);
+#undef CORNER
+    return mix(mix(x00, x10, w.y), mix(x01, x11, w.y), w.z);
+}
+
+float fbm(float3 p, const int octaves, const float gain, const uint seed) {
+    float sum = 0.f, norm = 0.f, amplitude = 1.f;
+    for (int k = 0; k < octaves; ++k) {
+        sum += amplitude * gradient_noise(p, seed + (uint)k);
+        norm += amplitude;
+        amplitude *= gain;
+        p = 2.f * p + (float3)(0.31f, 0.53f, 0.71f);
+    }
+    return sum / norm;
+}
+
+// Cells, dots or grid lines at pattern coordinate q (kinds 3, 4, 5).
+float texture_pattern(const int kind, const float3 q, const float feature, const uint seed) {
+    const float3 c = floor(q);
+    const float3 f = q - c;
+    const uint h = lattice_hash((int)c.x, (int)c.y, (int)c.z, seed + TEXTURE_PATTERN_STREAM);
+    if (kind == 3)
+        return hash_unit(h);
+    if (kind == 4) {
+        const float reach = 0.5f - feature;
+        const float3 u =
+            (float3)((float)(h & 1023u), (float)((h >> 10) & 1023u), (float)((h >> 20) & 1023u)) /
+            1023.f;
+        const float3 d = f - (0.5f + reach * (2.f * u - 1.f));
+        const float radius = feature * (0.7f + 0.1f * (float)(h >> 30));
+        return d.x * d.x + d.y * d.y + d.z * d.z < radius * radius ? 1.f : 0.f;
+    }
+    const float3 e = fmin(f, 1.f - f);
+    return fmin(e.x, fmin(e.y, e.z)) < feature ? 1.f : 0.f;
+}
+
+float3 solid_albedo(__constant const float* t, const float3 x) {
+    const int kind = (int)t[0];
+    const float3 c0 = (float3)(t[12], t[13], t[14]);
+    if (kind == 0)
+        return c0;
+    const float3 c1 = (float3)(t[16], t[17], t[18]), c2 = (float3)(t[20], t[21], t[22]);
+    const float3 u =
+        (float3)(t[24] * x.x + t[25] * x.y + t[26] * x.z, t[28] * x.x + t[29] * x.y + t[30] * x.z,
+                 t[32] * x.x + t[33] * x.y + t[34] * x.z);
+    const float3 offset = (float3)(t[36], t[37], t[38]);
+    const uint seed = (uint)t[9];
+    const float detail = t[7];
+    const float n_raw = fbm(t[2] * u + offset, (int)t[1], t[4], seed);
+    const float n = 0.5f + 0.5f * t[5] * n_raw;
+    const float3 q = t[3] * u + offset;
+    float s = n;
+    if (kind == 2)
+        s = (1.f - detail) * (0.5f + 0.5f * sin(M_PI_F * (q.x + t[6] * n_raw))) + detail * n;
+    else if (kind != 1)
+        s = (1.f - detail) * texture_pattern(kind, q, t[8], seed) + detail * n;
+    s = clamp(s, 0.f, 1.f);
+    return s < 0.5f ? c0 + (c1 - c0) * (2.f * s) : c1 + (c2 - c1) * (2.f * s - 1.f);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -122,8 +231,11 @@ float scene_sdf(__constant const float* scene, const int parts, const float3 x, 
     return d;
 }
 
-float3 scene_albedo(__constant const float* scene, const int part, const float3 x) {
+float3 scene_albedo(__constant const float* scene, const int parts, const int part,
+                    const float3 x) {
     const int mode = (int)scene[1];
+    if (mode == 4)
+        return solid_albedo(scene + HEADER_FLOATS + PART_FLOATS * parts, x);
     const float freq = scene[2];
     const float3 a = (float3)(scene[4], scene[5], scene[6]);
     const float3 b = (float3)(scene[8], scene[9], scene[10]);
@@ -152,7 +264,7 @@ __kernel void render_sdf(__global float* restrict rgb, const uint rgb_off,      
                          __global float* restrict depth, const uint depth_off,     // [N, H, W]
                          __global float* restrict normal, const uint normal_off,   // [N, H, W, 3]
                          __global const float* restrict cams, const uint cams_off, // [N, 16]
-                         __constant const float* scene, const uint scene_off, // flat CSG layout
+                         __constant const float* scene, const uint scene_off,      // flat layout
                          const int parts, const int W, const int H, const int N,
                          const int max_steps, const float hit_eps, const float normal_eps,
                          const float bound, const float lx, const float ly, const float lz,
@@ -201,7 +313,7 @@ __kernel void render_sdf(__global float* restrict rgb, const uint rgb_off,      
                             k3 * scene_sdf(scene, parts, x + e * k3, &ignored);
         const float len = length(grad);
         n = len > 0.f ? grad / len : (float3)(0.f);
-        albedo = scene_albedo(scene, part, x);
+        albedo = scene_albedo(scene, parts, part, x);
     }
     write_pixel(rgb, mask, depth, normal, g, hit, t * r.z_per_t, n, albedo, (float3)(lx, ly, lz),
                 ambient, diffuse, (float3)(bg_r, bg_g, bg_b));
@@ -213,6 +325,7 @@ __kernel void render_sdf(__global float* restrict rgb, const uint rgb_off,      
 // at k + 1 and its right child at first (depth-first order, as model/geometry/bvh.hpp).
 // Triangle slot s: tris[12s..] = a, e1 = b - a, e2 = c - a (float4 each, w unused);
 // vnormals[12s..] = the unit normals at a, b, c (used when smooth != 0; else the face normal).
+// texture: a solid texture (40 floats) evaluated at the world hit point.
 
 // Entry distance of the ray into a box, or INFINITY when it misses or enters beyond t_max.
 float box_entry(__global const float* box, const float3 o, const float3 inv, const float t_max) {
@@ -233,9 +346,9 @@ __kernel void render_mesh(__global float* restrict rgb, const uint rgb_off,     
                           __global const int* restrict refs, const uint refs_off,     // [nodes, 2]
                           __global const float* restrict tris, const uint tris_off,   // [slots, 12]
                           __global const float* restrict vnormals,
-                          const uint vnormals_off, // [slots, 12]
-                          const int W, const int H, const int N, const int smooth,
-                          const float alb_r, const float alb_g, const float alb_b, const float lx,
+                          const uint vnormals_off,                                 // [slots, 12]
+                          __constant const float* texture, const uint texture_off, // [40]
+                          const int W, const int H, const int N, const int smooth, const float lx,
                           const float ly, const float lz, const float ambient, const float diffuse,
                           const float bg_r, const float bg_g, const float bg_b) {
     rgb += rgb_off;
@@ -247,6 +360,7 @@ __kernel void render_mesh(__global float* restrict rgb, const uint rgb_off,     
     refs += refs_off;
     tris += tris_off;
     vnormals += vnormals_off;
+    texture += texture_off;
     const int g = get_global_id(0);
     if (g >= W * H * N)
         return;
@@ -320,7 +434,9 @@ __kernel void render_mesh(__global float* restrict rgb, const uint rgb_off,     
 
     const int hit = slot_best >= 0;
     float3 n = (float3)(0.f);
+    float3 albedo = (float3)(0.f);
     if (hit) {
+        albedo = solid_albedo(texture, r.origin + t_best * r.dir);
         __global const float* tr = tris + 12 * slot_best;
         if (smooth) {
             __global const float* vn = vnormals + 12 * slot_best;
@@ -332,7 +448,6 @@ __kernel void render_mesh(__global float* restrict rgb, const uint rgb_off,     
             n = normalize(cross((float3)(tr[4], tr[5], tr[6]), (float3)(tr[8], tr[9], tr[10])));
         }
     }
-    write_pixel(rgb, mask, depth, normal, g, hit, t_best * r.z_per_t, n,
-                (float3)(alb_r, alb_g, alb_b), (float3)(lx, ly, lz), ambient, diffuse,
-                (float3)(bg_r, bg_g, bg_b));
+    write_pixel(rgb, mask, depth, normal, g, hit, t_best * r.z_per_t, n, albedo,
+                (float3)(lx, ly, lz), ambient, diffuse, (float3)(bg_r, bg_g, bg_b));
 }

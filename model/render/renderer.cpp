@@ -8,6 +8,9 @@
 
 namespace gcray::render {
 
+static_assert(scenes::SolidTexture::flat_floats == ops::render_texture_floats,
+              "the texture layout of model/scenes/solid_texture.hpp and the kernels differ");
+
 ops::RenderShading device_shading(const Lighting& lighting) {
     ops::RenderShading s;
     const Eigen::Vector3d l = lighting.to_light.normalized();

@@ -41,8 +41,8 @@ class Renderer {
 
     Context& ctx_;
     ops::RenderTargets targets_;
-    Tensor cameras_, scene_;
-    std::size_t capacity_ = 0; // pixels the targets hold
+    Tensor cameras_, scene_, texture_; // texture_: the mesh's solid texture
+    std::size_t capacity_ = 0;         // pixels the targets hold
 };
 
 // The shading parameters of the kernels from the host settings.

@@ -9,11 +9,12 @@ const ops::RenderTargets& Renderer::render_device(const DeviceMesh& mesh,
                                                   const std::vector<geom::Camera>& cameras,
                                                   const RenderSettings& settings) {
     const ops::RenderSize size = prepare(cameras, settings);
-    const float albedo[3] = {static_cast<float>(settings.mesh_albedo[0]),
-                             static_cast<float>(settings.mesh_albedo[1]),
-                             static_cast<float>(settings.mesh_albedo[2])};
-    ops::render_mesh(ctx_, targets_, cameras_, mesh.buffers(), size, settings.smooth_normals,
-                     albedo, device_shading(settings.lighting));
+    const std::vector<float> texture = settings.mesh_surface().to_flat_floats();
+    if (!texture_)
+        texture_ = ctx_.tensor({ops::render_texture_floats}, DType::f32, "render.texture");
+    ctx_.write(texture_, texture);
+    ops::render_mesh(ctx_, targets_, cameras_, mesh.buffers(), texture_, size,
+                     settings.smooth_normals, device_shading(settings.lighting));
     return targets_;
 }
 

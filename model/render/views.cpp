@@ -31,6 +31,17 @@ void RenderSettings::validate() const {
     require(std::isfinite(normal_epsilon) && normal_epsilon > 0, "normal_epsilon must be positive");
     require(std::isfinite(bound_radius) && bound_radius > 0, "bound_radius must be positive");
     require(mesh_albedo.allFinite(), "mesh_albedo must be finite");
+    if (mesh_texture) {
+        try {
+            mesh_texture->validate();
+        } catch (const InvalidArgument& e) {
+            require(false, std::string("mesh_texture: ") + e.what());
+        }
+    }
+}
+
+scenes::SolidTexture RenderSettings::mesh_surface() const {
+    return mesh_texture ? *mesh_texture : scenes::SolidTexture::uniform(mesh_albedo);
 }
 
 void Views::resize(int views, int w, int h) {

@@ -3,10 +3,12 @@
 #pragma once
 
 #include "model/geometry/camera.hpp"
+#include "model/scenes/solid_texture.hpp"
 
 #include <Eigen/Core>
 
 #include <cstddef>
+#include <optional>
 #include <vector>
 
 namespace gcray::render {
@@ -25,12 +27,16 @@ struct RenderSettings {
     double hit_epsilon = 1e-4;    // a hit once the distance falls below this
     double normal_epsilon = 1e-3; // step of the tetrahedral differences for the normal
     double bound_radius = 1.05;   // march only inside |x| <= this (objects are in the unit sphere)
-    // Meshes (which carry no colours).
+    // Meshes (which carry no colours): a solid texture in the mesh's frame (the world of the
+    // render) when given, else the uniform albedo.
     Eigen::Vector3d mesh_albedo{0.8, 0.8, 0.8};
+    std::optional<scenes::SolidTexture> mesh_texture;
     bool smooth_normals = true; // barycentric interpolation of vertex normals, else face normals
 
     // Throws InvalidArgument naming the field for non-finite or out-of-range values.
     void validate() const;
+    // mesh_texture, or mesh_albedo as a Uniform texture.
+    scenes::SolidTexture mesh_surface() const;
 };
 
 // N views of W x H pixels. Pixel (i, j) of view n (centre at (i + 0.5, j + 0.5), as

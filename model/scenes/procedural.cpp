@@ -12,42 +12,6 @@
 namespace gcray::scenes {
 namespace {
 
-// Uniform in the unit ball by rejection: only arithmetic, so it is bit-reproducible.
-Eigen::Vector3d uniform_in_ball(SplitMix64& rng) {
-    for (;;) {
-        const Eigen::Vector3d p(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
-        if (p.squaredNorm() <= 1.0)
-            return p;
-    }
-}
-
-Eigen::Vector3d uniform_direction(SplitMix64& rng) {
-    for (;;) {
-        const Eigen::Vector3d p = uniform_in_ball(rng);
-        const double n2 = p.squaredNorm();
-        if (n2 > 1e-4)
-            return p / std::sqrt(n2);
-    }
-}
-
-// A uniformly distributed rotation: a unit quaternion from a point of the 4-ball (rejection
-// keeps the draw to arithmetic and sqrt, unlike Gaussian draws).
-Eigen::Matrix3d uniform_rotation(SplitMix64& rng) {
-    for (;;) {
-        const double w = rng.uniform(-1, 1), x = rng.uniform(-1, 1), y = rng.uniform(-1, 1),
-                     z = rng.uniform(-1, 1);
-        const double n2 = w * w + x * x + y * y + z * z;
-        if (n2 > 1.0 || n2 < 1e-4)
-            continue;
-        const double s = 2.0 / n2; // 2 / |q|^2 normalises the quaternion inside the formula
-        Eigen::Matrix3d r;
-        r << 1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y), s * (x * y + w * z),
-            1 - s * (x * x + z * z), s * (y * z - w * x), s * (x * z - w * y), s * (y * z + w * x),
-            1 - s * (x * x + y * y);
-        return r;
-    }
-}
-
 Eigen::Vector3d random_colour(SplitMix64& rng) {
     return {rng.uniform(0.1, 0.95), rng.uniform(0.1, 0.95), rng.uniform(0.1, 0.95)};
 }
@@ -91,17 +55,16 @@ ProceduralObject draw_object(SplitMix64& rng) {
     return object;
 }
 
-// Colours are drawn after normalisation so the texture frequency is in the final units.
+// Colours are drawn after normalisation so the texture frequencies are in the final units.
 void draw_colours(SplitMix64& rng, ProceduralObject& object) {
-    const double u = rng.uniform();
-    object.colour_mode = u < 0.4    ? ColourMode::Uniform
-                         : u < 0.7  ? ColourMode::PerPart
-                         : u < 0.85 ? ColourMode::Checker
-                                    : ColourMode::Stripes;
+    const bool solid = rng.uniform() >= 0.2;
+    object.colour_mode = solid ? ColourMode::Solid : ColourMode::Uniform;
     object.colour_a = random_colour(rng);
     object.colour_b = random_colour(rng);
     object.texture_frequency = rng.uniform(2.0, 6.0);
     object.stripe_direction = uniform_direction(rng);
+    if (solid)
+        object.texture = random_solid_texture(rng);
 }
 
 bool is_rotation(const Eigen::Matrix3d& r, double tolerance) {
@@ -192,6 +155,8 @@ Eigen::Vector3d ProceduralObject::albedo(const Eigen::Vector3d& x) const {
             static_cast<long long>(std::floor(texture_frequency * stripe_direction.dot(x)));
         return (band & 1) ? colour_b : colour_a;
     }
+    case ColourMode::Solid:
+        return texture.albedo(x);
     }
     return colour_a;
 }
@@ -199,6 +164,7 @@ Eigen::Vector3d ProceduralObject::albedo(const Eigen::Vector3d& x) const {
 std::vector<float> ProceduralObject::to_flat_floats() const {
     validate();
     std::vector<float> flat(flat_header_floats + flat_part_floats * parts.size(), 0.0f);
+    flat.reserve(flat_object_floats(parts.size()));
     auto put3 = [&](std::size_t at, const Eigen::Vector3d& v) {
         for (int k = 0; k < 3; ++k)
             flat[at + k] = static_cast<float>(v[k]);
@@ -221,6 +187,7 @@ std::vector<float> ProceduralObject::to_flat_floats() const {
             put3(base + 12 + 4 * row, p.rotation.col(row));
         put3(base + 24, p.colour);
     }
+    texture.append_flat_floats(flat);
     return flat;
 }
 
@@ -235,18 +202,31 @@ ProceduralObject ProceduralObject::from_flat_floats(const float* data, std::size
                                   " is not finite");
     }
     const int part_count = read_code(data[0], 1 << 20, "part count");
-    if (count != flat_header_floats + flat_part_floats * static_cast<std::size_t>(part_count))
-        throw InvalidArgument(
-            "procedural object flat layout: " + std::to_string(count) + " floats do not match " +
-            std::to_string(part_count) + " parts (expected " +
-            std::to_string(flat_header_floats +
-                           flat_part_floats * static_cast<std::size_t>(part_count)) +
-            ")");
+    const std::size_t parts_end =
+        flat_header_floats + flat_part_floats * static_cast<std::size_t>(part_count);
+    const bool has_texture = count == parts_end + SolidTexture::flat_floats;
+    if (count != parts_end && !has_texture)
+        throw InvalidArgument("procedural object flat layout: " + std::to_string(count) +
+                              " floats do not match " + std::to_string(part_count) +
+                              " parts (expected " + std::to_string(parts_end) + " + " +
+                              std::to_string(SolidTexture::flat_floats) + " texture floats)");
     auto get3 = [&](std::size_t at) {
         return Eigen::Vector3d(data[at], data[at + 1], data[at + 2]);
     };
     ProceduralObject object;
-    object.colour_mode = static_cast<ColourMode>(read_code(data[1], 4, "colour mode"));
+    object.colour_mode =
+        static_cast<ColourMode>(read_code(data[1], colour_mode_count, "colour mode"));
+    if (has_texture) {
+        try {
+            object.texture =
+                SolidTexture::from_flat_floats(data + parts_end, SolidTexture::flat_floats);
+        } catch (const InvalidArgument& e) {
+            throw InvalidArgument(std::string("procedural object flat layout: ") + e.what());
+        }
+    } else if (object.colour_mode == ColourMode::Solid) {
+        throw InvalidArgument("procedural object flat layout: Solid colour mode without the " +
+                              std::to_string(SolidTexture::flat_floats) + "-float texture block");
+    }
     object.texture_frequency = data[2];
     object.colour_a = get3(4);
     object.colour_b = get3(8);
@@ -295,8 +275,13 @@ void ProceduralObject::validate() const {
             throw InvalidArgument(which + "colour is outside [0, 1]");
     }
     const int mode = static_cast<int>(colour_mode);
-    if (mode < 0 || mode > 3)
+    if (mode < 0 || mode >= colour_mode_count)
         throw InvalidArgument("procedural object: unknown colour mode " + std::to_string(mode));
+    try {
+        texture.validate();
+    } catch (const InvalidArgument& e) {
+        throw InvalidArgument(std::string("procedural object: ") + e.what());
+    }
     if (!is_colour(colour_a) || !is_colour(colour_b))
         throw InvalidArgument("procedural object: colour_a or colour_b is outside [0, 1]");
     if (!std::isfinite(texture_frequency) || texture_frequency <= 0.0)

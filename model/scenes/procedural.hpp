@@ -10,6 +10,7 @@
 #pragma once
 
 #include "model/scenes/primitives.hpp"
+#include "model/scenes/solid_texture.hpp"
 
 #include <Eigen/Core>
 
@@ -21,7 +22,8 @@ namespace gcray::scenes {
 
 // Numbers are part of the flat layout; do not renumber.
 enum class CsgOp : int { Union = 0, Subtract = 1 };
-enum class ColourMode : int { Uniform = 0, PerPart = 1, Checker = 2, Stripes = 3 };
+enum class ColourMode : int { Uniform = 0, PerPart = 1, Checker = 2, Stripes = 3, Solid = 4 };
+constexpr int colour_mode_count = 5;
 
 // One primitive placed in the world: x_world = rotation * x_primitive + centre.
 struct Part {
@@ -43,10 +45,14 @@ struct ProceduralObject {
     Eigen::Vector3d colour_b{0.2, 0.2, 0.2};         // second colour of the textures
     double texture_frequency = 4.0;                  // texture cells per unit length (world)
     Eigen::Vector3d stripe_direction{0.0, 0.0, 1.0}; // unit normal of the stripes
+    SolidTexture texture;                            // the albedo in Solid mode
 
     // The object of `seed`: the same seed gives the same object on any machine (the drawing uses
     // SplitMix64 and only +, -, *, / and sqrt). Normalised: the centre of the surface's bounding
     // box is the origin and the solid lies inside the unit sphere, touching it within ~2%.
+    // Colours: 80% of the seeds get a Solid texture (random_solid_texture), 20% a Uniform albedo;
+    // PerPart, Checker and Stripes are never drawn (too little texture to match views by) but
+    // stay valid for objects built or read otherwise.
     static ProceduralObject generate(std::uint64_t seed);
 
     struct Evaluation {
@@ -65,6 +71,7 @@ struct ProceduralObject {
     //   PerPart  the colour of evaluate_with_part(x).part (a cut shows the subtracted part's)
     //   Checker  colour_b where floor(f x) + floor(f y) + floor(f z) is odd, else colour_a
     //   Stripes  colour_b where floor(f stripe_direction . x) is odd, else colour_a
+    //   Solid    texture.albedo(x) (model/scenes/solid_texture.hpp)
     // with f = texture_frequency.
     Eigen::Vector3d albedo(const Eigen::Vector3d& x) const;
 
@@ -80,8 +87,12 @@ struct ProceduralObject {
     //     [12..14], [16..18], [20..22] rows of the world -> primitive rotation (rotation^T), so
     //         x_primitive = row . (x - centre);   [15], [19], [23] 0
     //     [24..26] part colour   [27] 0
+    //   then the texture at 16 + 28 P, SolidTexture::flat_floats (40) floats in its own layout
+    //   (solid_texture.hpp), written for every mode and read by the kernels in Solid mode only.
     std::vector<float> to_flat_floats() const;
     // Reads that layout back; throws InvalidArgument naming the problem on a malformed array.
+    // The layout without the texture block (16 + 28 P floats, as written before Solid mode
+    // existed) is read too, for a mode other than Solid.
     static ProceduralObject from_flat_floats(const float* data, std::size_t count);
 
     // Throws InvalidArgument for no parts, a first part that is not a union, bad primitive
@@ -92,5 +103,9 @@ struct ProceduralObject {
 
 constexpr std::size_t flat_header_floats = 16;
 constexpr std::size_t flat_part_floats = 28;
+// Floats of the whole flat layout of an object of `parts` parts.
+constexpr std::size_t flat_object_floats(std::size_t parts) {
+    return flat_header_floats + flat_part_floats * parts + SolidTexture::flat_floats;
+}
 
 } // namespace gcray::scenes

@@ -3,6 +3,8 @@
 // std:: distributions are implementation-defined and would not.
 #pragma once
 
+#include <Eigen/Core>
+
 #include <cmath>
 #include <cstdint>
 
@@ -35,6 +37,44 @@ inline std::uint64_t derive_seed(std::uint64_t seed, std::uint64_t index) {
     SplitMix64 mix(seed ^ (0xD1B54A32D192ED03ull * (index + 1)));
     mix.next();
     return mix.next();
+}
+
+// Geometric draws built from uniform() with only +, -, *, / and sqrt, so they are as
+// reproducible as the generator itself (Gaussian draws would need log and cos).
+
+// Uniform in the unit ball, by rejection.
+inline Eigen::Vector3d uniform_in_ball(SplitMix64& rng) {
+    for (;;) {
+        const Eigen::Vector3d p(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));
+        if (p.squaredNorm() <= 1.0)
+            return p;
+    }
+}
+
+inline Eigen::Vector3d uniform_direction(SplitMix64& rng) {
+    for (;;) {
+        const Eigen::Vector3d p = uniform_in_ball(rng);
+        const double n2 = p.squaredNorm();
+        if (n2 > 1e-4)
+            return p / std::sqrt(n2);
+    }
+}
+
+// A uniformly distributed rotation: a unit quaternion from a point of the 4-ball.
+inline Eigen::Matrix3d uniform_rotation(SplitMix64& rng) {
+    for (;;) {
+        const double w = rng.uniform(-1, 1), x = rng.uniform(-1, 1), y = rng.uniform(-1, 1),
+                     z = rng.uniform(-1, 1);
+        const double n2 = w * w + x * x + y * y + z * z;
+        if (n2 > 1.0 || n2 < 1e-4)
+            continue;
+        const double s = 2.0 / n2; // 2 / |q|^2 normalises the quaternion inside the formula
+        Eigen::Matrix3d r;
+        r << 1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y), s * (x * y + w * z),
+            1 - s * (x * x + z * z), s * (y * z - w * x), s * (x * z - w * y), s * (y * z + w * x),
+            1 - s * (x * x + y * y);
+        return r;
+    }
 }
 
 } // namespace gcray::scenes

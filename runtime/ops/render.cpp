@@ -69,7 +69,8 @@ void render_sdf(Context& ctx, const RenderTargets& out, const Tensor& cameras, c
     if (parts < 1 || parts > 256)
         throw InvalidArgument(std::string(op) + ": part count " + std::to_string(parts) +
                               " is outside [1, 256]");
-    require_elements(scene, 16 + 28 * static_cast<std::size_t>(parts), DType::f32, op, "scene");
+    require_elements(scene, 16 + 28 * static_cast<std::size_t>(parts) + render_texture_floats,
+                     DType::f32, op, "scene");
     ctx.launch(ctx.kernel("render", "render_sdf"), Range(pixels), Range(render_local(ctx.device())),
                out.rgb, out.mask, out.depth, out.normal, cameras, scene, parts, size.width,
                size.height, size.views, trace.max_steps, trace.hit_epsilon, trace.normal_epsilon,
@@ -79,8 +80,8 @@ void render_sdf(Context& ctx, const RenderTargets& out, const Tensor& cameras, c
 }
 
 void render_mesh(Context& ctx, const RenderTargets& out, const Tensor& cameras,
-                 const MeshBuffers& mesh, const RenderSize& size, bool smooth,
-                 const float albedo[3], const RenderShading& shading) {
+                 const MeshBuffers& mesh, const Tensor& texture, const RenderSize& size,
+                 bool smooth, const RenderShading& shading) {
     const char* op = "render_mesh";
     const std::size_t pixels = check_targets(out, cameras, size, op);
     check_shading(shading, op);
@@ -96,17 +97,14 @@ void render_mesh(Context& ctx, const RenderTargets& out, const Tensor& cameras,
     require_elements(mesh.refs, 2 * nodes, DType::i32, op, "refs");
     require_elements(mesh.tris, 12 * slots, DType::f32, op, "tris");
     require_elements(mesh.vnormals, 12 * slots, DType::f32, op, "vnormals");
-    for (int k = 0; k < 3; ++k)
-        if (!std::isfinite(albedo[k]))
-            throw InvalidArgument(std::string(op) + ": the albedo must be finite");
+    require_elements(texture, render_texture_floats, DType::f32, op, "texture");
     ctx.launch(ctx.kernel("render", "render_mesh",
                           Defines().set("RENDER_STACK", render_max_bvh_depth).list()),
                Range(pixels), Range(render_local(ctx.device())), out.rgb, out.mask, out.depth,
-               out.normal, cameras, mesh.boxes, mesh.refs, mesh.tris, mesh.vnormals, size.width,
-               size.height, size.views, smooth ? 1 : 0, albedo[0], albedo[1], albedo[2],
-               shading.light[0], shading.light[1], shading.light[2], shading.ambient,
-               shading.diffuse, shading.background[0], shading.background[1],
-               shading.background[2]);
+               out.normal, cameras, mesh.boxes, mesh.refs, mesh.tris, mesh.vnormals, texture,
+               size.width, size.height, size.views, smooth ? 1 : 0, shading.light[0],
+               shading.light[1], shading.light[2], shading.ambient, shading.diffuse,
+               shading.background[0], shading.background[1], shading.background[2]);
 }
 
 } // namespace gcray::ops

@@ -10,6 +10,9 @@ namespace gcray::ops {
 // Floats per camera in the cameras tensor: [0..2] centre, [3..11] R^T K^-1 row-major (the ray of
 // pixel (u, v) is normalise(M (u, v, 1))), [12..14] the third row of R, [15] 0.
 constexpr int render_camera_floats = 16;
+// Floats of a solid texture (the layout of model/scenes/solid_texture.hpp): the block after the
+// parts of a procedural scene, and render_mesh's texture.
+constexpr int render_texture_floats = 40;
 // Traversal stack of render_mesh: BVHs deeper than this are rejected.
 constexpr int render_max_bvh_depth = 64;
 
@@ -40,9 +43,9 @@ struct SphereTraceSettings {
     float bound_radius = 1.05f;   // the march runs only inside |x| <= this (the scene lies within)
 };
 
-// Sphere tracing of the flat layout of model/scenes/procedural.hpp (scene: 16 + 28 * parts
-// floats, read as __constant memory; 1 <= parts <= 256, equal to its header's count) for size.views
-// cameras.
+// Sphere tracing of the flat layout of model/scenes/procedural.hpp (scene: 16 + 28 * parts +
+// render_texture_floats floats, read as __constant memory; 1 <= parts <= 256, equal to its
+// header's count) for size.views cameras.
 void render_sdf(Context& ctx, const RenderTargets& out, const Tensor& cameras, const Tensor& scene,
                 int parts, const RenderSize& size, const SphereTraceSettings& trace,
                 const RenderShading& shading);
@@ -59,9 +62,10 @@ struct MeshBuffers {
 };
 
 // Nearest-hit ray casting; smooth: interpolate the vertex normals by barycentrics (else face
-// normals). Every surface has the uniform albedo.
+// normals). The albedo is the solid texture (render_texture_floats floats, __constant memory) at
+// the hit point; a uniform albedo is a texture of kind Uniform.
 void render_mesh(Context& ctx, const RenderTargets& out, const Tensor& cameras,
-                 const MeshBuffers& mesh, const RenderSize& size, bool smooth,
-                 const float albedo[3], const RenderShading& shading);
+                 const MeshBuffers& mesh, const Tensor& texture, const RenderSize& size,
+                 bool smooth, const RenderShading& shading);
 
 } // namespace gcray::ops

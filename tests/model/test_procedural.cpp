@@ -21,6 +21,7 @@ using gcray::scenes::Primitive;
 using gcray::scenes::PrimitiveType;
 using gcray::scenes::ProceduralObject;
 using gcray::scenes::SplitMix64;
+using gcray::scenes::uniform_direction;
 
 namespace {
 
@@ -28,14 +29,6 @@ constexpr double pi = 3.14159265358979323846;
 
 Vector3d uniform_box(SplitMix64& rng, double half) {
     return {rng.uniform(-half, half), rng.uniform(-half, half), rng.uniform(-half, half)};
-}
-
-Vector3d uniform_direction(SplitMix64& rng) {
-    for (;;) {
-        const Vector3d p = uniform_box(rng, 1.0);
-        if (p.squaredNorm() <= 1.0 && p.squaredNorm() > 1e-6)
-            return p.normalized();
-    }
 }
 
 ProceduralObject single(const Primitive& primitive) {
@@ -198,7 +191,7 @@ TEST(ProceduralObject, SameSeedGivesTheSameObject) {
 // tolerance, so an FMA-contracting compiler still passes.
 TEST(ProceduralObject, GoldenObjectOfSeedSeven) {
     const std::vector<float> flat = ProceduralObject::generate(7).to_flat_floats();
-    ASSERT_EQ(flat.size(), 16u + 28u * 5u);
+    ASSERT_EQ(flat.size(), 16u + 28u * 5u + 40u);
     const std::vector<float> golden = {
         5, 0, 4.9301486f, 0, 0.632224739f, 0.607480347f, 0.388293356f, 0, 0.305325806f, 0.68670398f,
         0.654628158f, 0, -0.358235598f, -0.863487244f, -0.35504505f, 0,
@@ -226,7 +219,7 @@ TEST(ProceduralObject, DrawsTwoToSixPartsOfEveryKind) {
     EXPECT_EQ(counts, (std::set<int>{2, 3, 4, 5, 6}));
     EXPECT_EQ(types, (std::set<int>{0, 1, 2, 3, 4, 5}));
     EXPECT_EQ(ops, (std::set<int>{0, 1}));
-    EXPECT_EQ(modes, (std::set<int>{0, 1, 2, 3}));
+    EXPECT_EQ(modes, (std::set<int>{0, 4})); // Uniform and Solid only (test_solid_texture.cpp)
 }
 
 // The solid lies in the unit sphere: d > 0 everywhere outside it, and every surface point found
@@ -382,7 +375,7 @@ TEST(FlatLayout, RoundTripsToFloatPrecision) {
     for (std::uint64_t seed = 300; seed < 310; ++seed) {
         const ProceduralObject o = ProceduralObject::generate(seed);
         const std::vector<float> flat = o.to_flat_floats();
-        ASSERT_EQ(flat.size(), 16 + 28 * o.parts.size());
+        ASSERT_EQ(flat.size(), 16 + 28 * o.parts.size() + 40);
         EXPECT_EQ(flat[0], static_cast<float>(o.parts.size()));
         const ProceduralObject back = ProceduralObject::from_flat_floats(flat.data(), flat.size());
         EXPECT_EQ(back.colour_mode, o.colour_mode);

@@ -181,7 +181,7 @@ TEST(RenderSdf, RejectsBadArguments) {
     gcray::ops::RenderTargets t{ctx.tensor({3 * 16}), ctx.tensor({16}), ctx.tensor({16}),
                                 ctx.tensor({3 * 16})};
     const auto cams = ctx.tensor({16});
-    const auto scene = ctx.tensor({16 + 28});
+    const auto scene = ctx.tensor({16 + 28 + gcray::ops::render_texture_floats});
     gcray::ops::RenderSize size{4, 4, 1};
     EXPECT_NO_THROW(gcray::ops::render_sdf(ctx, t, cams, scene, 1, size, {}, {}));
     size.views = 2; // targets and cameras too small

@@ -129,13 +129,10 @@ TEST(RenderMesh, OddImageSizesMatchHostReferenceWithinBounds) {
             gcray::test::upload_guarded(ctx, *g, std::vector<float>(g->n, nan));
         const gcray::Tensor cam_tensor =
             gcray::test::upload(ctx, gcray::render::pack_cameras(cams));
-        const float albedo[3] = {static_cast<float>(s.mesh_albedo[0]),
-                                 static_cast<float>(s.mesh_albedo[1]),
-                                 static_cast<float>(s.mesh_albedo[2])};
+        const gcray::Tensor texture = gcray::test::upload(ctx, s.mesh_surface().to_flat_floats());
         gcray::ops::render_mesh(ctx, {rgb.view, mask.view, depth.view, normal.view}, cam_tensor,
-                                dev_mesh.buffers(), {sz.width, sz.height, sz.views},
-                                s.smooth_normals, albedo,
-                                gcray::render::device_shading(s.lighting));
+                                dev_mesh.buffers(), texture, {sz.width, sz.height, sz.views},
+                                s.smooth_normals, gcray::render::device_shading(s.lighting));
         Views dev;
         dev.count = sz.views;
         dev.width = sz.width;
