@@ -11,7 +11,9 @@
 #include "model/render/device_mesh.hpp"
 #include "model/render/renderer.hpp"
 #include "model/scenes/camera_sampling.hpp"
+#include "model/scenes/lighting.hpp"
 #include "model/scenes/random.hpp"
+#include "model/scenes/solid_texture.hpp"
 #include "runtime/error.hpp"
 #include "runtime/json.hpp"
 
@@ -36,8 +38,8 @@ constexpr const char* kGenerator = "gcray render 1";
 const char* kHelp =
     "usage: gcray render --out DIR (--procedural --seeds A:B | --mesh FILE... | --meshes-from "
     "DIR)\n"
-    "                    [--views N] [--size PX] [--seed S] [--gt-mesh-resolution G]\n"
-    "                    [--overwrite] [--device SEL] [--json]\n"
+    "                    [--views N] [--size PX] [--seed S] [--texture]\n"
+    "                    [--gt-mesh-resolution G] [--overwrite] [--device SEL] [--json]\n"
     "       gcray render --check --out DIR\n\n"
     "Renders scenes into DIR, one folder per scene (images/NNN.png, masks/NNN.png,\n"
     "cameras.json, scene.json; object.json for procedural objects, mesh.ply for meshes),\n"
@@ -49,14 +51,20 @@ const char* kHelp =
     "  --meshes-from DIR         every mesh file directly in DIR\n"
     "  --views N                 cameras per scene (default 8)\n"
     "  --size PX                 square image size (default 64)\n"
-    "  --seed S                  camera rig seed offset (default 0: the rigs of the training\n"
-    "                            source, model/data/scene_source.hpp)\n"
+    "  --seed S                  camera rig and light seed offset (default 0: the rigs and\n"
+    "                            lights of the training source, model/data/scene_source.hpp)\n"
+    "  --texture                 a seeded solid texture (noise, marble, cells, dots or grid;\n"
+    "                            model/scenes/solid_texture.hpp) on every mesh, and on every\n"
+    "                            procedural object that would otherwise have a uniform colour;\n"
+    "                            a mesh's is sample_solid_texture(camera_seed of scene.json)\n"
     "  --gt-mesh-resolution G    procedural scenes also get mesh.ply, marching cubes of the\n"
     "                            analytic SDF on a G^3 grid over [-1.05, 1.05]^3 (default 96;\n"
     "                            0: none). object.json holds the exact surface either way\n"
     "  --overwrite               replace existing scene folders (else they are an error)\n"
     "  --check                   load every scene listed in DIR/dataset.json and check it\n"
     "  --json                    print a JSON summary on stdout\n\n"
+    "Each scene has its own light (scenes::sample_lighting): direction over the upper\n"
+    "hemisphere, ambient and diffuse terms that keep every view lit.\n\n"
     "Exit codes: 0 ok, 1 usage, 2 bad input (missing mesh, existing scene, malformed scene),\n"
     "3 device error.\n";
 
@@ -66,6 +74,7 @@ struct Job {
     std::uint64_t seed = 0; // procedural object seed
     fs::path mesh;          // mesh file
     std::uint64_t camera_seed = 0;
+    std::uint64_t light_seed = 0; // of the light and of a mesh's texture
 };
 
 bool is_mesh_file(const fs::path& p) {
@@ -175,7 +184,7 @@ int run_render(const std::vector<std::string>& raw_args) {
     std::vector<std::string> args = raw_args;
     const std::vector<std::string> mesh_args = take_meshes(args);
     Options opt(
-        args, {"help", "json", "procedural", "overwrite", "check"},
+        args, {"help", "json", "procedural", "overwrite", "check", "texture"},
         {"out", "seeds", "meshes-from", "views", "size", "seed", "device", "gt-mesh-resolution"});
     if (opt.has("help")) {
         std::printf("%s", kHelp);
@@ -218,7 +227,8 @@ int run_render(const std::vector<std::string>& raw_args) {
         for (std::uint64_t s = a; s < b; ++s) {
             char name[40];
             std::snprintf(name, sizeof name, "proc_%06llu", static_cast<unsigned long long>(s));
-            jobs.push_back({name, true, s, {}, camera_seed(data::rig_seed(s))});
+            // The light of SceneSource's scene s is sample_lighting(s).
+            jobs.push_back({name, true, s, {}, camera_seed(data::rig_seed(s)), camera_seed(s)});
         }
     } else {
         std::vector<fs::path> files(mesh_args.begin(), mesh_args.end());
@@ -241,8 +251,8 @@ int run_render(const std::vector<std::string>& raw_args) {
             if (!names.insert(name).second)
                 throw InvalidArgument(files[i].string() + ": a second mesh named '" + name +
                                       "' (scene folders are named by the file's stem)");
-            jobs.push_back(
-                {name, false, 0, files[i], camera_seed(scenes::derive_seed(0x6d657368ull, i))});
+            const std::uint64_t rig = camera_seed(scenes::derive_seed(0x6d657368ull, i));
+            jobs.push_back({name, false, 0, files[i], rig, rig});
         }
     }
     // Refuse before rendering anything, so an existing dataset is left as it was.
@@ -261,6 +271,7 @@ int run_render(const std::vector<std::string>& raw_args) {
     Progress progress(jobs.size());
     const auto start = std::chrono::steady_clock::now();
     const int w = static_cast<int>(size), n_views = static_cast<int>(views);
+    const bool texture = opt.has("texture");
     for (std::size_t j = 0; j < jobs.size(); ++j) {
         const Job& job = jobs[j];
         io::Scene scene;
@@ -268,10 +279,15 @@ int run_render(const std::vector<std::string>& raw_args) {
         const std::vector<geom::Camera> cameras =
             scenes::sample_cameras(job.camera_seed, n_views, w, w);
         render::Views rendered;
+        render::RenderSettings settings = scenes::with_scene_lighting({}, job.light_seed);
         if (job.procedural) {
             scene.object = scenes::ProceduralObject::generate(job.seed);
             scene.object_seed = job.seed;
-            rendered = renderer.render(*scene.object, cameras);
+            if (texture && scene.object->colour_mode != scenes::ColourMode::Solid) {
+                scene.object->colour_mode = scenes::ColourMode::Solid;
+                scene.object->texture = scenes::sample_solid_texture(job.seed);
+            }
+            rendered = renderer.render(*scene.object, cameras, settings);
             info.source = "procedural";
             info.seed = job.seed;
             info.gt_surface = "object.json"; // exact; mesh.ply is approximate
@@ -281,7 +297,9 @@ int run_render(const std::vector<std::string>& raw_args) {
             geom::TriangleMesh mesh = io::read_mesh(job.mesh);
             geom::normalize_to_unit_sphere(mesh);
             const render::DeviceMesh device_mesh(ctx, mesh);
-            rendered = renderer.render(device_mesh, cameras);
+            if (texture)
+                settings.mesh_texture = scenes::sample_solid_texture(job.light_seed);
+            rendered = renderer.render(device_mesh, cameras, settings);
             scene.mesh = std::move(mesh);
             info.source = "mesh";
             info.mesh_file = fs::absolute(job.mesh).string();

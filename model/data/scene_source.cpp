@@ -1,6 +1,7 @@
 // SceneSource: seeded training scenes generated on the fly (see scene_source.hpp).
 #include "model/data/scene_source.hpp"
 
+#include "model/scenes/lighting.hpp"
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
 
@@ -94,8 +95,8 @@ TrainingScene SceneSource::generate(std::uint64_t seed, int views) {
     // object's own frame, where the kernels expect it inside the unit sphere.
     // The targets may be larger than this scene (the renderer keeps its largest allocation),
     // so the device views handed out are exact-size prefixes.
-    const ops::RenderTargets& targets =
-        renderer_.render_device(scene.object, world_cameras, o.render);
+    const ops::RenderTargets& targets = renderer_.render_device(
+        scene.object, world_cameras, scenes::with_scene_lighting(o.render, seed));
     const std::int64_t pixels = static_cast<std::int64_t>(views) * o.image_size * o.image_size;
     last_ = {targets.rgb.prefix({3 * pixels}), targets.mask.prefix({pixels}),
              targets.depth.prefix({pixels}), targets.normal.prefix({3 * pixels})};

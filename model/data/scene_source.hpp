@@ -26,7 +26,8 @@ struct SceneSourceOptions {
     int uniform_samples = 1024;       // SDF samples uniform in the cube [-cube_bound, cube_bound]^3
     double cube_bound = 1.0;          // of the normalised frame (the triplane's cube)
     bool host_images = false;         // also copy the rendered views to the host
-    render::RenderSettings render;
+    render::RenderSettings render;    // its light's direction, ambient and diffuse vary per scene
+                                      // (scenes::with_scene_lighting); the background is kept
     scenes::CameraRanges cameras;
 
     // Throws InvalidArgument naming the field for unusable values.

@@ -24,19 +24,31 @@ void check(const CameraRanges& r, int width, int height) {
                               std::to_string(height) + " is not positive");
     check_range(r.azimuth_min_deg, r.azimuth_max_deg, "azimuth");
     check_range(r.elevation_min_deg, r.elevation_max_deg, "elevation");
-    check_range(r.distance_min, r.distance_max, "distance");
+    check_range(r.span_min, r.span_max, "span");
     check_range(r.fov_min_deg, r.fov_max_deg, "field of view");
+    if (r.span_min <= 0.0 || r.span_max > 1.0)
+        throw InvalidArgument("camera sampling: the span must lie in (0, 1] (a sphere that "
+                              "fills more than the image height is cut off)");
+    if (!(r.bounding_radius > 0.0) || !std::isfinite(r.bounding_radius))
+        throw InvalidArgument("camera sampling: bounding radius must be positive");
     if (r.elevation_min_deg <= -89.0 || r.elevation_max_deg >= 89.0)
         throw InvalidArgument("camera sampling: elevation must stay inside (-89, 89) degrees, "
                               "or the view direction meets the +z up vector");
     if (r.fov_min_deg <= 0.0 || r.fov_max_deg >= 180.0)
         throw InvalidArgument("camera sampling: field of view must be inside (0, 180) degrees");
-    if (!(r.target_jitter >= 0.0) || r.distance_min <= 2.0 * r.target_jitter)
+    // The nearest eye is the one of the largest span and field of view.
+    const double nearest = framing_distance(r.span_max, deg * r.fov_max_deg, r.bounding_radius);
+    if (!(r.target_jitter >= 0.0) || nearest <= r.bounding_radius + 2.0 * r.target_jitter)
         throw InvalidArgument("camera sampling: target jitter " + std::to_string(r.target_jitter) +
-                              " must be non-negative and well below the minimum distance");
+                              " must be non-negative and well below the gap between the nearest "
+                              "eye and the bounding sphere");
 }
 
 } // namespace
+
+double framing_distance(double span, double fov_rad, double radius) {
+    return radius / std::sin(std::atan(span * std::tan(0.5 * fov_rad)));
+}
 
 geom::Camera sample_camera(std::uint64_t seed, int index, int width, int height,
                            const CameraRanges& ranges) {
@@ -46,8 +58,9 @@ geom::Camera sample_camera(std::uint64_t seed, int index, int width, int height,
     SplitMix64 rng(derive_seed(seed, static_cast<std::uint64_t>(index)));
     const double azimuth = deg * rng.uniform(ranges.azimuth_min_deg, ranges.azimuth_max_deg);
     const double elevation = deg * rng.uniform(ranges.elevation_min_deg, ranges.elevation_max_deg);
-    const double distance = rng.uniform(ranges.distance_min, ranges.distance_max);
+    const double span = rng.uniform(ranges.span_min, ranges.span_max);
     const double fov = deg * rng.uniform(ranges.fov_min_deg, ranges.fov_max_deg);
+    const double distance = framing_distance(span, fov, ranges.bounding_radius);
     Eigen::Vector3d jitter;
     do {
         jitter = Eigen::Vector3d(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1));

@@ -1,5 +1,6 @@
 // Seeded camera rigs around an object at the origin (DESIGN.md section 7): azimuth, elevation,
-// distance and vertical field of view drawn uniformly, looking at the centre with a small
+// vertical field of view and the share of the image height the object's bounding sphere spans
+// drawn uniformly, the distance following from the last two, looking at the centre with a small
 // jitter, up = +z.
 #pragma once
 
@@ -13,10 +14,21 @@ namespace gcray::scenes {
 struct CameraRanges {
     double azimuth_min_deg = 0.0, azimuth_max_deg = 360.0;
     double elevation_min_deg = -10.0, elevation_max_deg = 60.0; // must stay inside (-90, 90)
-    double distance_min = 2.0, distance_max = 3.0;              // of the eye from the origin
     double fov_min_deg = 30.0, fov_max_deg = 50.0;              // vertical field of view
-    double target_jitter = 0.05; // the look-at point is uniform in a ball of this radius
+    // The bounding sphere (radius bounding_radius about the origin) spans this share of the
+    // image height when seen on the optical axis: its silhouette's half-angle is
+    // atan(span tan(fov / 2)), so the eye is at distance
+    // bounding_radius / sin(atan(span tan(fov / 2))) (2.47 to 6.3 for the defaults).
+    double span_min = 0.60, span_max = 0.95; // inside (0, 1]
+    double bounding_radius = 1.0;            // objects are normalised to the unit sphere
+    // The look-at point is uniform in a ball of this radius (a shift of the object in the image
+    // of about jitter / distance / tan(fov / 2) of the half height, under 3% here).
+    double target_jitter = 0.02;
 };
+
+// The eye distance at which a sphere of `radius` about the look-at point spans `span` of the
+// image height of a camera with vertical field of view `fov_rad`.
+double framing_distance(double span, double fov_rad, double radius = 1.0);
 
 // Camera `index` of the rig of `seed`. Each camera has its own sub-stream, so camera i is the
 // same whatever the rig size. Reproducible across machines up to the last bits of the libm

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Checks `gcray render`: procedural and mesh scenes in the on-disk layout, that the loader
-# (`gcray render --check`) accepts them and rejects a damaged one, --help, usage errors (exit 1),
-# refusing to overwrite an existing scene (exit 2, files unchanged) and a missing mesh (exit 2).
+# Checks `gcray render`: procedural and mesh scenes in the on-disk layout (also with --texture),
+# that the loader (`gcray render --check`) accepts them and rejects a damaged one, --help, usage
+# errors (exit 1), refusing to overwrite an existing scene (exit 2, files unchanged) and a missing
+# mesh (exit 2).
 # Usage: render_command.sh <path-to-gcray>
 set -u
 gcray="$1"
@@ -73,6 +74,14 @@ check_file "$out/cube/mesh.ply"
 check_file "$out/cube/images/002.png"
 grep -q '"source": "mesh"' "$out/cube/scene.json" || { echo "FAIL: cube scene.json"; fail=1; }
 expect 0 "\"scenes\": 4, \"views\": 11" render --check --out "$out" --json
+
+# --texture: seeded solid textures on meshes and procedural objects; the scenes load back (a
+# procedural object's texture travels in object.json).
+expect 0 "wrote 1 scenes" render --out "$tmp/tex" --mesh "$tmp/cube.off" --views 2 --size 32 \
+    --texture
+expect 0 "wrote 2 scenes" render --out "$tmp/tex" --procedural --seeds 0:2 --views 2 --size 32 \
+    --texture --gt-mesh-resolution 0
+expect 0 "3 scenes, 6 views, all load" render --check --out "$tmp/tex"
 
 # Bad input: missing mesh (named), a damaged scene (the file named), usage errors.
 expect 2 "$tmp/nope.ply: mesh file does not exist" render --out "$out" --mesh "$tmp/nope.ply"

@@ -430,12 +430,10 @@ TEST(CameraSampling, RangesOfSectionSeven) {
     using gcray::scenes::sample_cameras;
     const auto cameras = sample_cameras(77, 400, 64, 48);
     const double deg = 180.0 / pi;
-    double az_min = 360, az_max = 0, el_min = 90, el_max = -90;
+    double az_min = 360, az_max = 0, el_min = 90, el_max = -90, span_min = 1, span_max = 0;
     for (const auto& c : cameras) {
         const Vector3d eye = c.centre();
         const double distance = eye.norm();
-        EXPECT_GE(distance, 2.0 - 1e-12);
-        EXPECT_LE(distance, 3.0 + 1e-12);
         const double elevation = deg * std::asin(eye.z() / distance);
         double azimuth = deg * std::atan2(eye.y(), eye.x());
         if (azimuth < 0)
@@ -448,11 +446,19 @@ TEST(CameraSampling, RangesOfSectionSeven) {
         const double fov = 2.0 * deg * std::atan(0.5 * c.height / c.K(1, 1));
         EXPECT_GE(fov, 30.0 - 1e-9);
         EXPECT_LE(fov, 50.0 + 1e-9);
+        // The unit sphere spans 60-95% of the image height: its silhouette's half-angle is
+        // asin(1 / distance), against the half field of view.
+        const double span = std::tan(std::asin(1.0 / distance)) / std::tan(0.5 * fov / deg);
+        EXPECT_GE(span, 0.60 - 1e-9);
+        EXPECT_LE(span, 0.95 + 1e-9);
+        span_min = std::min(span_min, span);
+        span_max = std::max(span_max, span);
+        EXPECT_NEAR(distance, gcray::scenes::framing_distance(span, fov / deg), 1e-9);
         EXPECT_EQ(c.width, 64);
         EXPECT_EQ(c.height, 48);
-        // Looks at the origin up to the jitter: the optical axis passes within 0.05 of it.
+        // Looks at the origin up to the jitter: the optical axis passes within 0.02 of it.
         const Vector3d axis = c.R.row(2).transpose();
-        EXPECT_LE((eye - eye.dot(axis) * axis).norm(), 0.05 + 1e-12);
+        EXPECT_LE((eye - eye.dot(axis) * axis).norm(), 0.02 + 1e-12);
         EXPECT_LT(eye.dot(axis), 0.0); // facing the object
         // up = +z: image x is horizontal and image y (down) points downward.
         EXPECT_NEAR(c.R(0, 2), 0.0, 1e-12);
@@ -464,6 +470,11 @@ TEST(CameraSampling, RangesOfSectionSeven) {
     EXPECT_GT(el_max, 58.0);
     EXPECT_LT(az_min, 5.0);
     EXPECT_GT(az_max, 355.0);
+    EXPECT_LT(span_min, 0.62);
+    EXPECT_GT(span_max, 0.93);
+    // The nearest and farthest eyes of the ranges.
+    EXPECT_NEAR(gcray::scenes::framing_distance(0.95, 50.0 / deg), 2.47, 0.01);
+    EXPECT_NEAR(gcray::scenes::framing_distance(0.60, 30.0 / deg), 6.30, 0.01);
 }
 
 TEST(CameraSampling, SeededAndIndependentOfRigSize) {
@@ -485,6 +496,12 @@ TEST(CameraSampling, RejectsBadInput) {
     r.elevation_max_deg = 90.0; // looking straight down meets the up vector
     EXPECT_THROW(sample_cameras(1, 2, 32, 32, r), InvalidArgument);
     r = {};
-    r.distance_min = 4.0; // min above max
+    r.span_min = 0.99; // min above max
+    EXPECT_THROW(sample_cameras(1, 2, 32, 32, r), InvalidArgument);
+    r = {};
+    r.span_max = 1.2; // the sphere would overflow the image
+    EXPECT_THROW(sample_cameras(1, 2, 32, 32, r), InvalidArgument);
+    r = {};
+    r.target_jitter = 1.0; // the look-at point could leave the gap to the nearest eye
     EXPECT_THROW(sample_cameras(1, 2, 32, 32, r), InvalidArgument);
 }
