@@ -2,6 +2,7 @@
 #include "model/data/scene_source.hpp"
 
 #include "model/geometry/rays.hpp"
+#include "model/scenes/lighting.hpp"
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
 
@@ -127,11 +128,13 @@ TrainingScene SceneSource::generate(std::uint64_t seed, int views) {
     scene.image_size = o.image_size;
     scene.patch = o.patch;
     scene.object = scenes::ProceduralObject::generate(seed);
+    if (!o.solid_textures)
+        scene.object.colour_mode = scenes::ColourMode::Uniform;
     const std::vector<geom::Camera> render_cameras =
         scenes::sample_cameras(rig_seed(seed), views, o.render_size, o.render_size, o.cameras);
 
     // Render large, then cut every view by the one input path, as a user's photo would be.
-    const render::RenderSettings settings = o.render;
+    const render::RenderSettings settings = scenes::with_scene_lighting(o.render, seed);
     const render::Views full = renderer_.render(scene.object, render_cameras, settings);
     const CropSettings crop = o.crop();
     const int S = o.image_size / o.patch;

@@ -29,7 +29,9 @@ struct SceneSourceOptions {
     double crop_margin = 0.15;        // CropSettings::margin
     int near_samples = 1536;          // SDF samples within near_band of the surface (world)
     double near_band = 0.05;          // world units (the object fits the unit sphere)
-    render::RenderSettings render;
+    bool solid_textures = true;       // false: every object one uniform albedo (a study arm)
+    render::RenderSettings render; // its light's direction, ambient and diffuse vary per scene
+                                   // (scenes::with_scene_lighting); the background is kept
     scenes::CameraRanges cameras;
 
     // Throws InvalidArgument naming the field for unusable values.
