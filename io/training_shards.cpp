@@ -246,6 +246,7 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
 
     fs::create_directories(folder);
     const fs::path manifest_path = folder / "manifest.json";
+    int have = 0; // scenes a manifest already there describes
     if (fs::exists(manifest_path)) {
         json old;
         try {
@@ -253,24 +254,35 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
         } catch (const json::exception& e) {
             throw InvalidArgument(manifest_path.string() + ": malformed JSON: " + e.what());
         }
+        // Everything but the size must agree; a split can grow by whole shards.
         for (auto it = manifest.begin(); it != manifest.end(); ++it)
-            if (!old.contains(it.key()) || old[it.key()] != it.value())
+            if (it.key() != "scenes" && it.key() != "shards" &&
+                (!old.contains(it.key()) || old[it.key()] != it.value()))
                 throw InvalidArgument(
                     manifest_path.string() + ": made with another \"" + it.key() + "\" (" +
                     (old.contains(it.key()) ? old[it.key()].dump() : "missing") + ", now " +
                     it.value().dump() + "); delete the folder to render it again");
-    } else {
-        write_file_atomic(manifest_path.string(), manifest.dump(2) + "\n");
+        have = old.value("scenes", 0);
+        if (have < options.scenes && have % options.shard_size != 0)
+            throw InvalidArgument(manifest_path.string() + ": holds " + std::to_string(have) +
+                                  " scenes, not whole shards of " +
+                                  std::to_string(options.shard_size) + ", so it cannot grow to " +
+                                  std::to_string(options.scenes) +
+                                  "; delete the folder to render it again");
     }
+    if (have < options.scenes)
+        write_file_atomic(manifest_path.string(), manifest.dump(2) + "\n");
+    // A smaller request is a prefix of what is there: load_training_data(folder, scenes).
+    const int shards_needed = shards;
 
     data::SceneSource source(ctx, options.source);
     const auto start = std::chrono::steady_clock::now();
     int rendered = 0;
-    for (int k = 0; k < shards; ++k) {
+    for (int k = 0; k < shards_needed; ++k) {
         const fs::path path = folder / shard_name(k);
         if (fs::exists(path)) {
             if (options.progress)
-                options.progress(k + 1, shards, 0.0);
+                options.progress(k + 1, shards_needed, 0.0);
             continue; // written atomically, so a present shard is complete
         }
         const int first = k * options.shard_size;
@@ -284,12 +296,12 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
         if (options.progress) {
             const double s =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            options.progress(k + 1, shards, s > 0 ? rendered / s : 0.0);
+            options.progress(k + 1, shards_needed, s > 0 ? rendered / s : 0.0);
         }
     }
 }
 
-TrainingData load_training_data(const fs::path& folder) {
+TrainingData load_training_data(const fs::path& folder, int max_scenes) {
     const fs::path manifest_path = folder / "manifest.json";
     json m;
     try {
@@ -304,6 +316,8 @@ TrainingData load_training_data(const fs::path& folder) {
     out.split = m.value("split", "");
     out.first_seed = m.value("first_seed", std::uint64_t{0});
     for (const json& name : m["shards"]) {
+        if (max_scenes >= 0 && static_cast<int>(out.scenes.size()) >= max_scenes)
+            break;
         if (!name.is_string())
             throw InvalidArgument(manifest_path.string() + ": shard names must be strings");
         std::vector<data::TrainingScene> s =
@@ -311,6 +325,12 @@ TrainingData load_training_data(const fs::path& folder) {
         for (data::TrainingScene& scene : s)
             out.scenes.push_back(std::move(scene));
     }
+    if (max_scenes >= 0 && static_cast<int>(out.scenes.size()) < max_scenes)
+        throw InvalidArgument(folder.string() + ": the split holds " +
+                              std::to_string(out.scenes.size()) + " scenes, " +
+                              std::to_string(max_scenes) + " were asked for");
+    if (max_scenes >= 0)
+        out.scenes.resize(static_cast<std::size_t>(max_scenes));
     if (out.scenes.empty())
         throw InvalidArgument(folder.string() + ": the split has no scenes");
     return out;

@@ -48,9 +48,10 @@ struct PrepareOptions {
     std::function<void(int, int, double)> progress;
 };
 
-// Renders the split into `folder` (created if missing). Shards already there with the same
-// manifest are kept, so an interrupted preparation resumes; a manifest made with other options
-// is an error naming the first difference (delete the folder to re-render).
+// Renders the split into `folder` (created if missing). Shards already there are kept, so an
+// interrupted preparation resumes; a folder with more scenes serves a smaller request as its
+// prefix, and one made of whole shards grows to a larger one. A manifest made with other
+// options is an error naming the first difference (delete the folder to re-render).
 void prepare_training_data(Context& ctx, const std::filesystem::path& folder,
                            const PrepareOptions& options);
 
@@ -59,7 +60,8 @@ struct TrainingData {
     std::uint64_t first_seed = 0;
     std::vector<data::TrainingScene> scenes;
 };
-// Every shard of a split folder, in seed order. Errors name the folder or the file.
-TrainingData load_training_data(const std::filesystem::path& folder);
+// The shards of a split folder in seed order: all of them, or the first max_scenes scenes.
+// Errors name the folder or the file (also when it holds fewer than max_scenes).
+TrainingData load_training_data(const std::filesystem::path& folder, int max_scenes = -1);
 
 } // namespace gcray::io

@@ -21,6 +21,7 @@ io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::Mode
     p.source.image_size = c.image_size;
     p.source.patch = c.patch;
     p.source.render_size = o.render_size;
+    p.source.solid_textures = o.solid_textures;
     const std::filesystem::path folder = std::filesystem::path(o.data_dir) / split;
     p.progress = [&](int done, int total, double rate) {
         if (rate > 0)
@@ -29,7 +30,7 @@ io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::Mode
                 << std::flush;
     };
     io::prepare_training_data(ctx, folder, p);
-    return io::load_training_data(folder);
+    return io::load_training_data(folder, p.scenes);
 }
 
 } // namespace gcray::train

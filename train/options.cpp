@@ -24,6 +24,7 @@ void visit_fields(Options& o, Visit&& f) {
     f("val_first_seed", o.val_first_seed);
     f("render_size", o.render_size);
     f("scene_views", o.scene_views);
+    f("solid_textures", o.solid_textures);
     f("examples.sdf_near", o.examples.sdf_near);
     f("examples.sdf_uniform", o.examples.sdf_uniform);
     f("examples.eik_near", o.examples.eik_near);

@@ -22,6 +22,7 @@ struct TrainOptions {
     std::uint64_t val_first_seed = 1000000000ull;
     int render_size = 96;          // renders are cut down to the model's image_size by the crop
     int scene_views = 8;           // views rendered per scene; subsets of N <= this are drawn
+    bool solid_textures = true; // false: every object one uniform albedo (the study arm)
     data::ExampleOptions examples; // cube_bound is always the config's triplane.bound
 
     // Optimisation: AdamW, linear warmup then cosine decay to min_lr_ratio * lr at `steps`.

@@ -148,8 +148,8 @@ ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
     };
     auto held = std::make_shared<Held>();
     held->data = load_split(ctx, options, config, "val", std::cerr);
-    const std::size_t count = std::min(held->data.scenes.size(),
-                                       static_cast<std::size_t>(options.val_surface_scenes));
+    const std::size_t count =
+        std::min(held->data.scenes.size(), static_cast<std::size_t>(options.val_surface_scenes));
     for (std::size_t i = 0; i < count; ++i)
         held->meshes.push_back(io::procedural_mesh(held->data.scenes[i].object, kGtMeshResolution));
     return [held, options](Context& c, net::GCRayNet& net) {

@@ -6,6 +6,7 @@
 #include "model/net/config.hpp"
 #include "runtime/context.hpp"
 #include "runtime/error.hpp"
+#include "train/data_splits.hpp"
 #include "train/trainer.hpp"
 #include "train/validation.hpp"
 
@@ -44,6 +45,9 @@ const char* kHelp =
     "  --validate-every K   steps between validations (default 2000; 0 = never)\n"
     "  --val-steps K        DDIM steps of the validation sampler (default 20)\n"
     "  --checkpoint-minutes M  (default 10)   --keep-last K (default 3)   --log-every K (25)\n"
+    "  --render-size PX     renders are PX^2 before the crop to the model's size (default 96)\n"
+    "  --no-textures        every object one uniform albedo (a study arm; use its own --data)\n"
+    "  --prepare-only       render the data splits (resumable) and exit; needs no --run\n"
     "  --no-sdf-condition   ablation: the denoiser sees zeros instead of F(e(R_t))\n"
     "  --no-surface-loss    ablation: lambda_surf = 0\n"
     "  --device SEL         OpenCL device (index or name substring)\n\n"
@@ -81,40 +85,42 @@ double get_double(const Options& opt, const std::string& name, double fallback) 
 } // namespace
 
 int run_train(const std::vector<std::string>& args) {
-    const Options opt(args, {"help", "no-sdf-condition", "no-surface-loss"},
-                      {"config",
-                       "run",
-                       "resume",
-                       "data",
-                       "train-scenes",
-                       "val-scenes",
-                       "steps",
-                       "hours",
-                       "batch",
-                       "views",
-                       "lr",
-                       "warmup",
-                       "seed",
-                       "ema-decay",
-                       "validate-every",
-                       "val-steps",
-                       "checkpoint-minutes",
-                       "keep-last",
-                       "log-every",
-                       "device"});
+    const Options opt(
+        args, {"help", "no-sdf-condition", "no-surface-loss", "no-textures", "prepare-only"},
+        {"config",
+         "run",
+         "resume",
+         "data",
+         "train-scenes",
+         "val-scenes",
+         "steps",
+         "hours",
+         "batch",
+         "views",
+         "lr",
+         "warmup",
+         "seed",
+         "ema-decay",
+         "validate-every",
+         "val-steps",
+         "checkpoint-minutes",
+         "keep-last",
+         "log-every",
+         "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
         return kExitOk;
     }
     train::TrainerSetup setup;
     setup.resume = opt.has("resume");
-    if (setup.resume == opt.has("run"))
+    if (setup.resume == opt.has("run") && !(opt.has("prepare-only") && !setup.resume))
         throw UsageError("give either --run DIR (a new run) or --resume DIR");
     setup.run_dir = setup.resume ? opt.get("resume") : opt.get("run");
     if (setup.resume) {
-        for (const char* fixed : {"config", "data", "train-scenes", "val-scenes", "steps", "batch",
-                                  "views", "lr", "warmup", "seed", "ema-decay", "validate-every",
-                                  "val-steps", "no-sdf-condition", "no-surface-loss"})
+        for (const char* fixed :
+             {"config", "data", "render-size", "no-textures", "prepare-only", "train-scenes",
+              "val-scenes", "steps", "batch", "views", "lr", "warmup", "seed", "ema-decay",
+              "validate-every", "val-steps", "no-sdf-condition", "no-surface-loss"})
             if (opt.has(fixed))
                 throw UsageError(std::string("--") + fixed +
                                  " cannot change on --resume (the run keeps its options)");
@@ -143,11 +149,23 @@ int run_train(const std::vector<std::string>& args) {
         o.log_every = static_cast<int>(opt.get_int("log-every", o.log_every));
         o.no_sdf_condition = opt.has("no-sdf-condition");
         o.no_surface_loss = opt.has("no-surface-loss");
+        o.solid_textures = !opt.has("no-textures");
+        o.render_size = static_cast<int>(opt.get_int("render-size", o.render_size));
         try {
             o.validate();
         } catch (const InvalidArgument& e) {
             throw UsageError(e.what());
         }
+    }
+    if (opt.has("prepare-only")) {
+        if (setup.resume)
+            throw UsageError("--prepare-only renders the data of a new run's options");
+        Context ctx(opt.get("device"));
+        const net::ModelConfig config = train::apply_ablations(setup.config, setup.options);
+        for (const char* split : {"train", "val"})
+            train::load_split(ctx, setup.options, config, split, std::cerr);
+        std::cerr << "data ready in " << setup.options.data_dir << "\n";
+        return kExitOk;
     }
     setup.progress_bar = isatty(STDERR_FILENO) != 0;
     setup.make_validation = train::make_validation;

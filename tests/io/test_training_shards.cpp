@@ -80,6 +80,27 @@ TEST(TrainingShards, PrepareResumesAndRefusesOtherOptions) {
     EXPECT_EQ(gcray::io::read_file_bytes((folder / "shard_000000.safetensors").string()), kept);
     EXPECT_EQ(gcray::io::load_training_data(folder).scenes.size(), 3u);
 
+    // A smaller request is served by the prefix; whole shards grow to a larger one.
+    p.scenes = 2;
+    gcray::io::prepare_training_data(gcray::test::context(), folder, p);
+    EXPECT_EQ(gcray::io::load_training_data(folder, 2).scenes.size(), 2u);
+    EXPECT_EQ(gcray::io::load_training_data(folder).scenes.size(), 3u);
+    gcray::io::testing::expect_invalid([&] { gcray::io::load_training_data(folder, 4); },
+                                       {"holds 3 scenes"});
+    p.scenes = 5; // 3 is not whole shards of 2
+    gcray::io::testing::expect_invalid(
+        [&] { gcray::io::prepare_training_data(gcray::test::context(), folder, p); },
+        {"not whole shards"});
+    const std::filesystem::path grow = std::filesystem::path(dir.file("grow"));
+    p.scenes = 2;
+    gcray::io::prepare_training_data(gcray::test::context(), grow, p);
+    p.scenes = 4;
+    gcray::io::prepare_training_data(gcray::test::context(), grow, p);
+    const auto grown = gcray::io::load_training_data(grow);
+    ASSERT_EQ(grown.scenes.size(), 4u);
+    EXPECT_EQ(grown.scenes[3].seed, 103u);
+
+    p.scenes = 3;
     p.source.near_samples = 51;
     gcray::io::testing::expect_invalid(
         [&] { gcray::io::prepare_training_data(gcray::test::context(), folder, p); },

@@ -114,18 +114,28 @@ double median_abs_laplacian(const Views& v, int view) {
     return Diff::quantile(values, 0.5);
 }
 
+// The cropped 8-bit training views of a scene as floats in [0, 1].
+Views crops_as_views(const gcray::data::TrainingScene& scene) {
+    Views v;
+    v.resize(scene.views, scene.image_size, scene.image_size);
+    for (std::size_t k = 0; k < v.rgb.size(); ++k)
+        v.rgb[k] = scene.rgb[k] / 255.0f;
+    for (std::size_t k = 0; k < v.mask.size(); ++k)
+        v.mask[k] = scene.mask[k] / 255.0f;
+    return v;
+}
+
 // The training views (SceneSource at 64 x 64) of textured objects have detail at the pixel scale;
 // uniform objects have only shading.
 TEST(RenderTexture, TexturedViewsHaveFineScaleContrast) {
     gcray::data::SceneSourceOptions o;
-    o.host_images = true;
-    o.near_samples = o.uniform_samples = 16;
+    o.near_samples = 16;
     gcray::data::SceneSource source(gcray::test::context(), o);
     std::vector<double> textured, uniform;
     for (std::uint64_t seed = 0; seed < 40; ++seed) {
         const gcray::data::TrainingScene scene = source.generate(seed, 2);
         for (int view = 0; view < 2; ++view) {
-            const double lap = median_abs_laplacian(scene.host_views, view);
+            const double lap = median_abs_laplacian(crops_as_views(scene), view);
             (scene.object.colour_mode == ColourMode::Solid ? textured : uniform).push_back(lap);
         }
     }
