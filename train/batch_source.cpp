@@ -61,7 +61,12 @@ net::HostBatch BatchSource::batch(std::int64_t step) const {
     for (int b = 0; b < s.B; ++b) {
         const data::TrainingScene& scene =
             scenes_[static_cast<std::size_t>(rng.below(scenes_.size()))];
-        const std::vector<int> views = data::random_views(scene.views, s.N, rng);
+        std::vector<int> views;
+        if (options_.first_views)
+            for (int v = 0; v < s.N; ++v)
+                views.push_back(v);
+        else
+            views = data::random_views(scene.views, s.N, rng);
         examples.push_back(data::make_example(scene, views, options_.examples, rng));
         t.push_back(
             static_cast<int>(rng.below(static_cast<std::uint64_t>(config_.diffusion.steps))));

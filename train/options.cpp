@@ -34,6 +34,7 @@ void visit_fields(Options& o, Visit&& f) {
     f("batch", o.batch);
     f("n_min", o.n_min);
     f("n_max", o.n_max);
+    f("first_views", o.first_views);
     f("steps", o.steps);
     f("warmup_steps", o.warmup_steps);
     f("lr", o.lr);

@@ -22,13 +22,14 @@ struct TrainOptions {
     std::uint64_t val_first_seed = 1000000000ull;
     int render_size = 96;          // renders are cut down to the model's image_size by the crop
     int scene_views = 8;           // views rendered per scene; subsets of N <= this are drawn
-    bool solid_textures = true; // false: every object one uniform albedo (the study arm)
+    bool solid_textures = true;    // false: every object one uniform albedo (the study arm)
     data::ExampleOptions examples; // cube_bound is always the config's triplane.bound
 
     // Optimisation: AdamW, linear warmup then cosine decay to min_lr_ratio * lr at `steps`.
     std::uint64_t seed = 0; // initialisation and every batch (batch k depends on seed and k only)
     int batch = 8;
     int n_min = 2, n_max = 8; // N uniform per batch
+    bool first_views = false; // views 0..N-1 in order instead of a random subset (overfit checks)
     int steps = 60000;
     int warmup_steps = 1000;
     float lr = 3e-4f;

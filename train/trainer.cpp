@@ -290,7 +290,8 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
     }
     if (next.valid())
         next.wait();
-    if (result.outcome == TrainOutcome::finished && options.validate_every > 0 &&
+    // The end of a run (finished or out of time) is always measured; a signal cuts it short.
+    if (result.outcome != TrainOutcome::stopped && options.validate_every > 0 &&
         step % options.validate_every != 0)
         run_validation();
     checkpoint();

@@ -18,13 +18,14 @@ struct EncoderConfig {
 
 struct TriplaneConfig {
     int width = 64;       // Wh, a multiple of 32
-    int query_res = 8;    // Rq: 3 Rq^2 learned query tokens
+    int query_res = 12;   // Rq: 3 Rq^2 learned query tokens (the planes' detail)
     int cross_blocks = 1; // cross-attention blocks (queries attend to all image tokens)
     int self_blocks = 1;  // self-attention blocks over the query tokens
     int mlp_ratio = 4;
     int channels = 16;   // C of each plane
-    int resolution = 32; // R of the planes the SDF reads (>= query_res)
-    float bound = 1.5f;  // the planes cover [-bound, bound]^3 of the normalised frame
+    int resolution = 36; // R of the planes the SDF reads (>= query_res)
+    float bound = 0.5f;  // the planes cover [-bound, bound]^3 of the normalised frame, where
+                         // the object (unit sphere, camera 0 at distance >= 2.47) is <= 0.41
 };
 
 struct SdfConfig {

@@ -243,7 +243,7 @@ TEST(NetConfig, UnsupportedValuesNameTheKeyAndTheRule) {
         {"[encoder]\nconv_stem = -1", "[encoder] conv_stem = -1: must be at least 0"},
         {"[triplane]\nwidth = 48", "[triplane] width = 48: must be a multiple of 32"},
         {"[triplane]\nquery_res = 1", "[triplane] query_res = 1: must be at least 2"},
-        {"[triplane]\nresolution = 4", "[triplane] resolution = 4: must be >= query_res (8)"},
+        {"[triplane]\nresolution = 4", "[triplane] resolution = 4: must be >= query_res (12)"},
         {"[triplane]\ncross_blocks = 0", "[triplane] cross_blocks = 0: must be at least 1"},
         {"[triplane]\nself_blocks = -1", "[triplane] self_blocks = -1: must be at least 0"},
         {"[triplane]\nchannels = 0", "[triplane] channels = 0: must be at least 1"},

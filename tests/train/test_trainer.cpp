@@ -52,7 +52,7 @@ class TrainerTest : public ::testing::Test {
         gcray::train::clear_stop_request();
     }
 
-    // One scene of two views, N = 2: the data a run can memorise.
+    // One scene of two views, N = 2 (both orders): small data.
     TrainerSetup setup(const std::string& run, int steps) {
         TrainerSetup s;
         s.run_dir = root_ / run;
@@ -100,7 +100,9 @@ class TrainerTest : public ::testing::Test {
 };
 
 TEST_F(TrainerTest, OverfitsOneScene) {
-    const auto losses = run(setup("overfit", 800));
+    TrainerSetup one = setup("overfit", 800);
+    one.options.first_views = true; // one example: the same two views in the same order
+    const auto losses = run(one);
     auto mean = [&](std::int64_t from, std::int64_t to, int k) {
         double sum = 0;
         for (std::int64_t s = from; s <= to; ++s)
@@ -111,6 +113,9 @@ TEST_F(TrainerTest, OverfitsOneScene) {
                  diff1 = mean(791, 800, gcray::net::kLossDiff);
     const double sdf0 = mean(1, 5, gcray::net::kLossSdf),
                  sdf1 = mean(791, 800, gcray::net::kLossSdf);
+    for (std::int64_t k = 100; k <= 800; k += 100)
+        std::cout << "step " << k << ": L_diff " << mean(k - 9, k, gcray::net::kLossDiff)
+                  << " L_sdf " << mean(k - 9, k, gcray::net::kLossSdf) << "\n";
     std::cout << "L_diff " << diff0 << " -> " << diff1 << ", L_sdf " << sdf0 << " -> " << sdf1
               << "\n";
     EXPECT_LT(diff1, diff0 / 100);

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The learnability study of issue 9 (docs/training.md): short runs from the same seed that differ
+# in one thing each, every one trained for the same wall time and validated at its end on the
+# same held-out scenes. Runs one arm per call, in the background-friendly way (no terminal
+# needed); `scripts/study_table.py RUNS` prints the table.
+#
+#   scripts/training-study.sh ARM [HOURS]     ARM: base eps wide lr1e-3 notex stem16 ...
+#
+# Runs go to $GCRAY_RUNS (default /var/tmp/gcray-runs/study/ARM), data to $GCRAY_DATA (default
+# /var/tmp/gcray-data; the untextured arm uses $GCRAY_DATA-notex).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$root/scripts/env.sh"
+arm="${1:?usage: training-study.sh ARM [HOURS]}"
+hours="${2:-0.33}"
+runs="${GCRAY_RUNS:-/var/tmp/gcray-runs/study}"
+data="${GCRAY_DATA:-/var/tmp/gcray-data}"
+gcray="${GCRAY_BIN:-$root/build/examples/gcray}"
+mkdir -p "$runs"
+config="$runs/$arm.toml"
+cp "$root/configs/default.toml" "$config"
+extra=()
+# One change per arm; a config change edits the copy of configs/default.toml.
+set_key() { sed -i "s|^$1 = [^#]*|$1 = $2 |" "$config"; }
+case "$arm" in
+  base) ;;
+  eps) set_key prediction '"eps"' ;;
+  wide) set_key width 96 ;;                 # every stage 96 wide (96 = 3 heads of 32)
+  lr1e-3) extra+=(--lr 1e-3) ;;
+  notex) extra+=(--no-textures); data="$data-notex" ;;
+  stem16) set_key conv_stem 16 ;;
+  *) echo "unknown arm $arm" >&2; exit 1 ;;
+esac
+sed -i "s|^name = .*|name = \"study-$arm\"|" "$config"
+exec "$gcray" train --config "$config" --run "$runs/$arm" --data "$data" --train-scenes 12000 \
+  --hours "$hours" --steps 100000 --warmup 500 --validate-every 100000 "${extra[@]}"
