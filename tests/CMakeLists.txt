@@ -157,6 +157,9 @@ if(TARGET gcray)
   add_test(NAME cli.render_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/render_command.sh
                                             $<TARGET_FILE:gcray>)
   set_tests_properties(cli.render_command PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 120)
+  add_test(NAME cli.train_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/train_command.sh
+           $<TARGET_FILE:gcray> ${PROJECT_SOURCE_DIR}/configs/tiny.toml)
+  set_tests_properties(cli.train_command PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)
   add_test(NAME cli.eval_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/eval_command.sh
                                           $<TARGET_FILE:gcray>)
   set_tests_properties(cli.eval_command PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 120)

@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Checks `gcray train` as a batch job sees it: --help and usage errors (exit 1); a run killed
+# with SIGKILL between checkpoints resumes from the last one and ends with the same losses, the
+# same log and the same weights as an uninterrupted run; SIGTERM writes a checkpoint and exits 0;
+# a corrupt checkpoint is refused on resume (exit 2, naming the file).
+# Usage: train_command.sh <path-to-gcray> <path-to-configs/tiny.toml>
+set -u
+gcray="$1"
+config="$2"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fail=0
+source "$(dirname "${BASH_SOURCE[0]}")/expect.sh"
+
+expect 0 "usage: gcray train" train --help
+expect 1 "either --run DIR" train --config "$config"
+expect 1 "cannot change on --resume" train --resume "$tmp/none" --lr 1
+expect 1 "n_max" train --config "$config" --run "$tmp/bad" --views 3:2
+expect 2 "no training run to resume" train --resume "$tmp/none"
+
+common=(--config "$config" --data "$tmp/data" --train-scenes 6 --val-scenes 2 --steps 300
+        --views 2:3 --batch 2 --warmup 10 --log-every 10 --validate-every 0 --keep-last 2)
+# Render the data once, so that both runs time only training.
+expect 0 "data ready" train "${common[@]}" --prepare-only
+expect 0 "finished at step 300" train "${common[@]}" --run "$tmp/whole"
+
+# SIGKILL at some point after the first periodic checkpoints (every ~0.1 s), then resume.
+"$gcray" train "${common[@]}" --run "$tmp/killed" --checkpoint-minutes 0.002 >"$tmp/k.log" 2>&1 &
+pid=$!
+for _ in $(seq 1 200); do
+    n=$(ls "$tmp/killed/checkpoints" 2>/dev/null | grep -c '^step_.*safetensors$')
+    [[ $n -ge 2 ]] && break
+    sleep 0.05
+done
+kill -9 $pid 2>/dev/null
+wait $pid 2>/dev/null
+last=$(ls "$tmp/killed/checkpoints" | grep '^step_' | sort | tail -1)
+echo "killed after $last"
+[[ "$last" == "step_00000300.safetensors" ]] && echo "note: the run finished before the kill"
+expect 0 "finished at step 300" train --resume "$tmp/killed"
+# The same losses: every train record from the first one the resumed run wrote whole (records
+# of an interval cut by the kill are averaged over fewer steps).
+if ! diff <(grep '"type":"train"' "$tmp/whole/log.jsonl" | sed 's/"data_ms[^l]*"loss"/"loss"/;s/,"lr".*//' | tail -10) \
+          <(grep '"type":"train"' "$tmp/killed/log.jsonl" | sed 's/"data_ms[^l]*"loss"/"loss"/;s/,"lr".*//' | tail -10); then
+    echo "FAIL: the resumed run's last losses differ from the uninterrupted run's"
+    fail=1
+fi
+if ! cmp -s "$tmp/whole/weights.safetensors" "$tmp/killed/weights.safetensors"; then
+    echo "FAIL: the resumed run's weights differ from the uninterrupted run's"
+    fail=1
+fi
+[[ $(ls "$tmp/killed/checkpoints" | grep -c '^step_') -le 2 ]] || { echo "FAIL: --keep-last 2 kept more"; fail=1; }
+
+# SIGTERM: a checkpoint, exit 0, "stopped by signal".
+"$gcray" train "${common[@]}" --steps 100000 --run "$tmp/term" >"$tmp/t.log" 2>&1 &
+pid=$!
+for _ in $(seq 1 200); do
+    grep -q '^step ' "$tmp/t.log" 2>/dev/null && break
+    sleep 0.05
+done
+kill -TERM $pid
+wait $pid
+rc=$?
+if [[ $rc -ne 0 ]] || ! grep -q "stopped by signal" "$tmp/t.log"; then
+    echo "FAIL: SIGTERM: exit $rc; output: $(cat "$tmp/t.log")"
+    fail=1
+else
+    echo "ok: SIGTERM -> checkpoint, exit 0"
+fi
+
+# A damaged checkpoint is refused on resume, naming it.
+ck=$(ls "$tmp/term/checkpoints"/step_* | tail -1)
+truncate -s 1000 "$ck"
+expect 2 "$(basename "$ck")" train --resume "$tmp/term"
+exit $fail
