@@ -4,6 +4,7 @@
 #include "io/sdf_mesh.hpp"
 #include "model/diffusion/sampler.hpp"
 #include "model/eval/evaluation.hpp"
+#include "model/eval/pose_sources.hpp"
 #include "model/infer/cameras_from_rays.hpp"
 #include "model/infer/procedural_truth.hpp"
 #include "model/infer/sdf_grid_evaluator.hpp"
@@ -140,6 +141,41 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
     return record;
 }
 
+ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const TrainOptions& options,
+                       int max_views) {
+    eval::FloorPoseSource floor;
+    ValRecord record;
+    for (const int n : options.val_views) {
+        if (n > max_views || scenes.empty() || n > scenes.front().views)
+            continue;
+        ValAtN v;
+        v.n = n;
+        for (const data::TrainingScene& scene : scenes) {
+            const std::vector<int> views = validation_views(scene, n);
+            scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
+            data::ExampleOptions eo = options.examples;
+            const data::Example ex = data::make_example(scene, views, eo, rng);
+            eval::EvalScene es;
+            es.cameras = ex.cameras; // only sizes and K are read
+            std::vector<int> order(static_cast<std::size_t>(n));
+            for (int i = 0; i < n; ++i)
+                order[static_cast<std::size_t>(i)] = i;
+            const eval::Prediction p = floor.predict(es, order, 0);
+            const eval::PartialScores sc = eval::score_with_failures(
+                p.cameras, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+            v.rotation += sc.rotation_accuracy();
+            v.translation += sc.translation_accuracy();
+            v.centre += sc.centre_accuracy();
+            ++v.subsets;
+        }
+        v.rotation /= v.subsets;
+        v.translation /= v.subsets;
+        v.centre /= v.subsets;
+        record.per_n.push_back(v);
+    }
+    return record;
+}
+
 ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
                            const TrainOptions& options) {
     struct Held {
@@ -152,6 +188,13 @@ ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
         std::min(held->data.scenes.size(), static_cast<std::size_t>(options.val_surface_scenes));
     for (std::size_t i = 0; i < count; ++i)
         held->meshes.push_back(io::procedural_mesh(held->data.scenes[i].object, kGtMeshResolution));
+    // The floor on the same subsets, for reading the curves.
+    const ValRecord floor = floor_scores(held->data.scenes, options, config.max_views);
+    std::cerr << "val: " << held->data.scenes.size() << " held-out scenes; floor (training rig's "
+              << "mean relative pose):";
+    for (const ValAtN& v : floor.per_n)
+        std::cerr << " N=" << v.n << " rot@15 " << v.rotation << " trans@0.1 " << v.translation;
+    std::cerr << "\n";
     return [held, options](Context& c, net::GCRayNet& net) {
         return validate_scenes(c, net, held->data.scenes, held->meshes, options);
     };

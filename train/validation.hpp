@@ -27,4 +27,9 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<geom::TriangleMesh>& surface,
                           const TrainOptions& options);
 
+// The floor of DESIGN.md section 9 (every camera at the training rig's mean relative pose) on
+// the validation subsets: what accuracy means nothing was learned.
+ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const TrainOptions& options,
+                       int max_views);
+
 } // namespace gcray::train
