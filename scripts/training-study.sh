@@ -5,18 +5,30 @@
 # needed); `scripts/study_table.py RUNS` prints the table.
 #
 #   scripts/training-study.sh ARM [HOURS]     ARM: base eps wide lr1e-3 notex stem16 ...
+#   scripts/training-study.sh all [HOURS]     every arm in turn (skipping finished ones)
 #
 # Runs go to $GCRAY_RUNS (default /var/tmp/gcray-runs/study/ARM), data to $GCRAY_DATA (default
 # /var/tmp/gcray-data; the untextured arm uses $GCRAY_DATA-notex).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/env.sh"
-arm="${1:?usage: training-study.sh ARM [HOURS]}"
+arm="${1:?usage: training-study.sh ARM|all [HOURS]}"
 hours="${2:-0.33}"
+if [[ "$arm" == all ]]; then
+  for a in base stem16 eps lr1e-3 notex wide; do "$0" "$a" "$hours"; done
+  exit 0
+fi
 runs="${GCRAY_RUNS:-/var/tmp/gcray-runs/study}"
 data="${GCRAY_DATA:-/var/tmp/gcray-data}"
 gcray="${GCRAY_BIN:-$root/build/examples/gcray}"
 mkdir -p "$runs"
+# An arm already run is skipped; one that was stopped (a session's end, SIGTERM) is resumed.
+if [[ -f "$runs/$arm/options.json" ]]; then
+  if grep -q '"type":"val"' "$runs/$arm/log.jsonl" 2>/dev/null; then
+    echo "study: $arm is done ($runs/$arm)"; exit 0
+  fi
+  exec "$gcray" train --resume "$runs/$arm"
+fi
 config="$runs/$arm.toml"
 cp "$root/configs/default.toml" "$config"
 extra=()

@@ -39,6 +39,16 @@ std::vector<Eigen::Vector2d> principal_points(const data::TrainingScene& scene,
 
 } // namespace
 
+eval::PartialScores score_rays(const std::vector<float>& rays, const data::TrainingScene& scene,
+                               const data::Example& example, int S) {
+    infer::CameraFromRaysOptions co;
+    co.principal_points = principal_points(scene, example.view_ids);
+    const infer::CamerasFromRays predicted =
+        infer::cameras_from_rays(rays, example.views, S, scene.image_size, co);
+    return eval::score_with_failures(predicted.cameras, example.cameras,
+                                     example.to_normalized.apply(Eigen::Vector3d::Zero()));
+}
+
 std::vector<int> validation_views(const data::TrainingScene& scene, int n) {
     scenes::SplitMix64 rng(
         scenes::derive_seed(scene.seed, 0x76616cull + static_cast<std::uint64_t>(n)));
@@ -112,12 +122,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                 const std::vector<float> one(rays.begin() + static_cast<std::ptrdiff_t>(k * stride),
                                              rays.begin() +
                                                  static_cast<std::ptrdiff_t>((k + 1) * stride));
-                infer::CameraFromRaysOptions co;
-                co.principal_points = principal_points(scenes[first + k], ex.view_ids);
-                const infer::CamerasFromRays predicted =
-                    infer::cameras_from_rays(one, n, S, c.image_size, co);
-                const eval::PartialScores p = eval::score_with_failures(
-                    predicted.cameras, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+                const eval::PartialScores p = score_rays(one, scenes[first + k], ex, S);
                 rot += p.rotation_accuracy();
                 trans += p.translation_accuracy();
                 centre += p.centre_accuracy();

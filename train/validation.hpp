@@ -7,11 +7,17 @@
 #pragma once
 
 #include "io/training_shards.hpp"
+#include "model/eval/evaluation.hpp"
 #include "train/trainer.hpp"
 
 #include <vector>
 
 namespace gcray::train {
+
+// The scores of one example's predicted rays [N S^2, 7]: cameras by the focal-only fit with the
+// crops' principal points, then eval::score_with_failures against the example's GT cameras.
+eval::PartialScores score_rays(const std::vector<float>& rays, const data::TrainingScene& scene,
+                               const data::Example& example, int S);
 
 // The fixed subset of a validation scene for N views.
 std::vector<int> validation_views(const data::TrainingScene& scene, int n);

@@ -10,6 +10,7 @@
 #include "tests/support/test_context.hpp"
 #include "train/stop_signal.hpp"
 #include "train/trainer.hpp"
+#include "train/validation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -189,6 +190,33 @@ TEST_F(TrainerTest, ResumeRefusesDamagedAndForeignCheckpoints) {
     } catch (const gcray::InvalidArgument& e) {
         EXPECT_NE(std::string(e.what()).find("sdf.hidden"), std::string::npos) << e.what();
     }
+}
+
+} // namespace
+
+namespace {
+
+// The validation's scoring path on ground-truth rays scores every camera right, and on rays of
+// the wrong scene far worse: a check that the metrics can fail.
+TEST(Validation, GroundTruthRaysScorePerfectly) {
+    gcray::data::SceneSourceOptions so;
+    so.render_size = 96;
+    so.near_samples = 8;
+    gcray::data::SceneSource source(gcray::test::context(), so);
+    const gcray::data::TrainingScene a = source.generate(21, 8), b = source.generate(22, 8);
+    gcray::data::ExampleOptions eo;
+    eo.sdf_near = eo.eik_near = 4;
+    gcray::scenes::SplitMix64 rng(3);
+    const std::vector<int> views = gcray::train::validation_views(a, 5);
+    const gcray::data::Example ex = gcray::data::make_example(a, views, eo, rng);
+    const gcray::data::Example other = gcray::data::make_example(b, views, eo, rng);
+    const int S = a.image_size / a.patch;
+    const gcray::eval::PartialScores right = gcray::train::score_rays(ex.rays, a, ex, S);
+    EXPECT_EQ(right.registered, 5);
+    EXPECT_DOUBLE_EQ(right.rotation_accuracy(), 1.0);
+    EXPECT_DOUBLE_EQ(right.translation_accuracy(), 1.0);
+    const gcray::eval::PartialScores wrong = gcray::train::score_rays(other.rays, a, ex, S);
+    EXPECT_LT(wrong.rotation_accuracy(), 0.5);
 }
 
 } // namespace
