@@ -35,6 +35,7 @@ json options_object(const data::SceneSourceOptions& o) {
     const scenes::CameraRanges& c = o.cameras;
     const render::RenderSettings& r = o.render;
     return json{
+        {"generator_version", data::kSceneGeneratorVersion},
         {"image_size", o.image_size},
         {"patch", o.patch},
         {"render_size", o.render_size},

@@ -21,13 +21,15 @@ def main(folder):
             continue
         views = {v["n"]: v for v in (val or {}).get("views", [])}
         cell = lambda n, key: f'{views[n][key]:.3f}' if n in views else "–"
-        rows.append("| {} | {} | {:.0f} | {:.4f} | {:.4f} | {} | {} | {} | {} | {} |".format(
+        held = lambda key: f'{val[key]:.4f}' if val and key in val else "–"
+        rows.append("| {} | {} | {:.0f} | {:.4f} | {:.4f} | {} | {} | {} | {} | {} | {} | {} |".format(
             log.parent.name, train["step"], train["time_s"] / 60, train["loss"]["diff"],
-            train["loss"]["sdf"], cell(2, "rotation_acc_15"), cell(4, "rotation_acc_15"),
+            train["loss"]["sdf"], held("loss_diff"), held("loss_sdf"), cell(2, "rotation_acc_15"), cell(4, "rotation_acc_15"),
             cell(8, "rotation_acc_15"), cell(8, "translation_acc_0.1"),
             f'{val["f_score_0.05"]:.3f}' if val and "f_score_0.05" in val else "–"))
-    print("| arm | steps | min | L_diff | L_sdf | rot@15 N=2 | N=4 | N=8 | trans@0.1 N=8 | F@0.05 |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| arm | steps | min | L_diff | L_sdf | held-out L_diff | held-out L_sdf "
+          "| rot@15 N=2 | N=4 | N=8 | trans@0.1 N=8 | F@0.05 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
 
 

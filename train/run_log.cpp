@@ -44,6 +44,8 @@ ValRecord val_from(const json& j) {
         v.subsets = e.at("subsets").get<int>();
         r.per_n.push_back(v);
     }
+    r.loss_diff = j.value("loss_diff", -1.0);
+    r.loss_sdf = j.value("loss_sdf", -1.0);
     r.sdf_l1 = j.value("sdf_l1", -1.0);
     r.f_score_05 = j.value("f_score_0.05", -1.0);
     r.f_score_01 = j.value("f_score_0.01", -1.0);
@@ -84,6 +86,10 @@ std::string to_json_line(const ValRecord& r) {
               {"time_s", r.time_s},
               {"views", views},
               {"wall_s", r.wall_s}};
+    if (r.loss_diff >= 0) {
+        j["loss_diff"] = r.loss_diff;
+        j["loss_sdf"] = r.loss_sdf;
+    }
     if (r.sdf_l1 >= 0)
         j["sdf_l1"] = r.sdf_l1;
     if (r.f_score_05 >= 0) {

@@ -34,7 +34,9 @@ struct ValRecord {
     std::int64_t step = 0;
     double time_s = 0;
     std::vector<ValAtN> per_n;
-    double sdf_l1 = -1;     // mean |F - s_gt| over the validation samples (normalised frame)
+    double loss_diff = -1;  // held-out L_diff at t = 10, 50, 90 (fixed noise), middle N
+    double loss_sdf = -1;   // held-out L_sdf at the same examples' samples
+    double sdf_l1 = -1;     // mean |F - s_gt| over the 64^3 lattice (normalised frame)
     double f_score_05 = -1; // mean F-score@0.05 of the 64^3 meshes (-1: not measured)
     double f_score_01 = -1;
     double chamfer_l1 = -1;

@@ -182,6 +182,11 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
                           v.translation);
             line += buf;
         }
+        if (r.loss_diff >= 0) {
+            char buf[64];
+            std::snprintf(buf, sizeof buf, " L_diff %.4f L_sdf %.4f", r.loss_diff, r.loss_sdf);
+            line += buf;
+        }
         if (r.f_score_05 >= 0) {
             char buf[64];
             std::snprintf(buf, sizeof buf, " F@0.05 %.3f", r.f_score_05);

@@ -24,6 +24,8 @@ namespace {
 
 // Lattice of the GT meshes: fine enough that CSG edges round off by less than F@0.01's radius.
 constexpr int kGtMeshResolution = 96;
+// Timesteps of the held-out losses (of T = 100: little, half and nearly all noise).
+constexpr int kLossTimesteps[] = {10, 50, 90};
 
 // The principal points of the subset's crops (known without any pose: each crop box moves the
 // renders' image centre), for the focal-only camera fit.
@@ -68,6 +70,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
     const int surface_n = options.val_views[options.val_views.size() / 2];
     infer::SdfGridEvaluator grid(ctx, options.val_grid, c.triplane.bound);
     double sdf_l1 = 0, f05 = 0, f01 = 0, chamfer = 0;
+    double loss_diff = 0, loss_sdf = 0, loss_weight = 0;
     int surfaces = 0;
     for (const int n : options.val_views) {
         if (n > c.max_views || scenes.empty() || n > scenes.front().views)
@@ -85,6 +88,26 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                 const data::TrainingScene& scene = scenes[first + k];
                 scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
                 examples.push_back(data::make_example(scene, validation_views(scene, n), eo, rng));
+            }
+            // Held-out losses at fixed timesteps and noise: a smoother signal than accuracies
+            // early in a run (and the one that shows over- or under-fitting).
+            if (n == surface_n) {
+                std::vector<float> noise(count * static_cast<std::size_t>(n * L) * 7);
+                for (const int t_fixed : kLossTimesteps) {
+                    diffusion::NormalRng normal(
+                        scenes::derive_seed(first, 0x4c4f5353ull + t_fixed));
+                    normal.fill(noise);
+                    const int t_val = std::min(t_fixed, c.diffusion.steps - 1);
+                    const net::HostBatch lb =
+                        data::pack_batch(examples, std::vector<int>(count, t_val), noise, c);
+                    net::upload_batch(ctx, net.inputs(lb.size), lb);
+                    net.forward(ctx, lb.size);
+                    std::vector<float> l(net::kLossCount);
+                    ctx.read(net.losses(), l.data(), l.size() * sizeof(float));
+                    loss_diff += l[net::kLossDiff] * static_cast<double>(count);
+                    loss_sdf += l[net::kLossSdf] * static_cast<double>(count);
+                    loss_weight += static_cast<double>(count);
+                }
             }
             const std::vector<int> t(count, 0);
             const std::vector<float> noise(count * static_cast<std::size_t>(n * L) * 7, 0.0f);
@@ -136,6 +159,10 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
         v.translation = subsets ? trans / subsets : 0;
         v.centre = subsets ? centre / subsets : 0;
         record.per_n.push_back(v);
+    }
+    if (loss_weight > 0) {
+        record.loss_diff = loss_diff / loss_weight;
+        record.loss_sdf = loss_sdf / loss_weight;
     }
     if (surfaces > 0) {
         record.sdf_l1 = sdf_l1 / surfaces;

@@ -21,6 +21,11 @@
 
 namespace gcray::data {
 
+// The version of what a seed renders: bump it whenever objects, textures, lighting, cameras or
+// the crop change, so that pre-rendered data made before (io/training_shards.hpp) is refused
+// instead of silently mixing two generators.
+constexpr int kSceneGeneratorVersion = 2;
+
 struct SceneSourceOptions {
     int min_views = 2, max_views = 8; // N is uniform in [min_views, max_views] per seed
     int image_size = 64;              // the model's square input (the crop's out_size)
@@ -30,8 +35,8 @@ struct SceneSourceOptions {
     int near_samples = 1536;          // SDF samples within near_band of the surface (world)
     double near_band = 0.05;          // world units (the object fits the unit sphere)
     bool solid_textures = true;       // false: every object one uniform albedo (a study arm)
-    render::RenderSettings render; // its light's direction, ambient and diffuse vary per scene
-                                   // (scenes::with_scene_lighting); the background is kept
+    render::RenderSettings render;    // its light's direction, ambient and diffuse vary per scene
+                                      // (scenes::with_scene_lighting); the background is kept
     scenes::CameraRanges cameras;
 
     // Throws InvalidArgument naming the field for unusable values.
