@@ -134,7 +134,9 @@ float texture_pattern(const int kind, const float3 q, const float feature, const
             1023.f;
         const float3 d = f - (0.5f + reach * (2.f * u - 1.f));
         const float radius = feature * (0.7f + 0.1f * (float)(h >> 30));
-        return d.x * d.x + d.y * d.y + d.z * d.z < radius * radius ? 1.f : 0.f;
+        return d.x * d.x + d.y * d.y + d.z * d.z < radius * radius
+                   ? 0.55f + 0.45f * hash_unit(mix32(h))
+                   : 0.f;
     }
     const float3 e = fmin(f, 1.f - f);
     return fmin(e.x, fmin(e.y, e.z)) < feature ? 1.f : 0.f;
@@ -154,10 +156,10 @@ float3 solid_albedo(__constant const float* t, const float3 x) {
     const float detail = t[7];
     const float n_raw = fbm(t[2] * u + offset, (int)t[1], t[4], seed);
     const float n = 0.5f + 0.5f * t[5] * n_raw;
-    const float3 q = t[3] * u + offset;
+    const float3 q = t[3] * u + offset + t[6] * n_raw;
     float s = n;
     if (kind == 2)
-        s = (1.f - detail) * (0.5f + 0.5f * sin(M_PI_F * (q.x + t[6] * n_raw))) + detail * n;
+        s = (1.f - detail) * (0.5f + 0.5f * sin(M_PI_F * q.x)) + detail * n;
     else if (kind != 1)
         s = (1.f - detail) * texture_pattern(kind, q, t[8], seed) + detail * n;
     s = clamp(s, 0.f, 1.f);

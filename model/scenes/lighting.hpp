@@ -14,8 +14,10 @@ struct LightingRanges {
     // Elevation of the direction towards the light, uniform over the area of that band of the
     // sphere (z = sin(elevation) uniform), and azimuth uniform in [0, 360).
     double elevation_min_deg = 10.0, elevation_max_deg = 80.0;
-    double ambient_min = 0.25, ambient_max = 0.4;
-    double total_min = 0.85, total_max = 1.0; // ambient + diffuse (the lit side's brightness)
+    // The images are linear (no gamma), so the side away from the light keeps 40-60% of its
+    // brightness: darker, its texture's contrast falls below what SIFT detects.
+    double ambient_min = 0.4, ambient_max = 0.6;
+    double total_min = 0.95, total_max = 1.0; // ambient + diffuse (the lit side's brightness)
 };
 
 // The lighting of scene `scene_seed` (background black, as render::Lighting's default); its own

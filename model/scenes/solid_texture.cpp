@@ -109,7 +109,8 @@ double pattern(const SolidTexture& t, const Eigen::Vector3d& q) {
             d2 += (f[k] - c) * (f[k] - c);
         }
         const double radius = t.feature * (0.7 + 0.1 * static_cast<double>(h >> 30));
-        return d2 < radius * radius ? 1.0 : 0.0;
+        // Each dot its own shade, so that dots differ from one another.
+        return d2 < radius * radius ? 0.55 + 0.45 * unit(mix32(h)) : 0.0;
     }
     case TextureKind::Grid: {
         double d = 1.0;
@@ -162,11 +163,11 @@ Eigen::Vector3d SolidTexture::albedo(const Eigen::Vector3d& x) const {
     const Eigen::Vector3d u = rotation * x;
     const double n_raw = fbm(noise_frequency * u + offset, *this);
     const double n = 0.5 + 0.5 * contrast * n_raw;
-    const Eigen::Vector3d q = pattern_frequency * u + offset;
+    const Eigen::Vector3d q =
+        pattern_frequency * u + offset + Eigen::Vector3d::Constant(turbulence * n_raw);
     double s = n;
     if (kind == TextureKind::Marble)
-        s = (1.0 - detail) * (0.5 + 0.5 * std::sin(kPi * (q.x() + turbulence * n_raw))) +
-            detail * n;
+        s = (1.0 - detail) * (0.5 + 0.5 * std::sin(kPi * q.x())) + detail * n;
     else if (kind != TextureKind::Noise)
         s = (1.0 - detail) * pattern(*this, q) + detail * n;
     s = std::clamp(s, 0.0, 1.0);
@@ -280,48 +281,59 @@ void SolidTexture::validate() const {
 SolidTexture random_solid_texture(SplitMix64& rng) {
     SolidTexture t;
     const double u = rng.uniform();
-    t.kind = u < 0.3    ? TextureKind::Noise
-             : u < 0.5  ? TextureKind::Marble
-             : u < 0.7  ? TextureKind::Cells
-             : u < 0.85 ? TextureKind::Dots
-                        : TextureKind::Grid;
-    // Coarsest noise cells of 1/4 to 2/3 of the object's radius; the finest octave stays at or
-    // above ~1/48 (about two pixels at 256 px), finer would only alias differently per view.
-    t.noise_frequency = rng.uniform(1.5, 4.0);
-    t.octaves = 4 + static_cast<int>(rng.below(3));
-    while (t.octaves > 3 && t.noise_frequency * std::ldexp(1.0, t.octaves - 1) > 48.0)
+    // Dots and grids are the most regular, so the rarest: repeated features match ambiguously.
+    t.kind = u < 0.35  ? TextureKind::Noise
+             : u < 0.6 ? TextureKind::Marble
+             : u < 0.8 ? TextureKind::Cells
+             : u < 0.9 ? TextureKind::Dots
+                       : TextureKind::Grid;
+    // Coarsest noise cells of 1/6 to 1/3 of the object's radius; the finest octave stays at or
+    // above ~1/24 of a unit (about four pixels at 256 px): finer detail is sampled once per
+    // pixel, so it aliases differently in every view and only blurs the features SIFT matches.
+    t.noise_frequency = rng.uniform(3.0, 6.0);
+    t.octaves = 4 + static_cast<int>(rng.below(2));
+    while (t.octaves > 3 && t.noise_frequency * std::ldexp(1.0, t.octaves - 1) > 24.0)
         --t.octaves;
-    t.gain = rng.uniform(0.5, 0.65);
-    t.contrast = rng.uniform(1.6, 2.4);
+    // Gain near 0.7 keeps the finer octaves strong (SIFT finds its blobs at 4-30 px). The fbm's
+    // standard deviation is only ~0.1, so a contrast of 4-6 spreads it over the whole palette,
+    // clipping a good part to the dark and bright ends: sharp-edged patches, whose corners and
+    // blobs SIFT detects far more often than those of smooth shading.
+    t.gain = rng.uniform(0.6, 0.75);
+    t.contrast = rng.uniform(4.0, 6.0);
     t.pattern_frequency = t.noise_frequency;
     t.detail = 0.0;
     switch (t.kind) {
     case TextureKind::Marble:
-        t.pattern_frequency = rng.uniform(1.0, 2.5); // vein period 2 / f: 0.8 to 2 units
+        t.pattern_frequency = rng.uniform(1.5, 4.0); // vein period 2 / f: 0.5 to 1.3 units
         t.turbulence = rng.uniform(1.5, 3.0);
         t.detail = rng.uniform(0.2, 0.35);
         break;
+    // The noise warps the lattices too (turbulence in pattern cells), so that cells, dots and
+    // lines are irregular: a regular pattern repeats, and repeated features match ambiguously.
     case TextureKind::Cells:
         t.pattern_frequency = rng.uniform(5.0, 12.0);
-        t.detail = rng.uniform(0.25, 0.4);
+        t.turbulence = rng.uniform(0.5, 1.2);
+        t.detail = rng.uniform(0.3, 0.45);
         break;
     case TextureKind::Dots:
         t.pattern_frequency = rng.uniform(5.0, 10.0);
         t.feature = rng.uniform(0.3, 0.45); // dots cover ~10-35% of a surface
-        t.detail = rng.uniform(0.35, 0.5);
+        t.turbulence = rng.uniform(0.4, 0.9);
+        t.detail = rng.uniform(0.45, 0.6);
         break;
     case TextureKind::Grid:
         t.pattern_frequency = rng.uniform(3.0, 7.0);
         t.feature = rng.uniform(0.05, 0.1);
-        t.detail = rng.uniform(0.35, 0.5);
+        t.turbulence = rng.uniform(0.6, 1.2);
+        t.detail = rng.uniform(0.45, 0.6);
         break;
     default:
         break;
     }
     t.seed = static_cast<std::uint32_t>(rng.next() >> 40);
     // Dark, middle and bright: SIFT sees luminance, so the ends differ in every channel.
-    t.colours = {uniform_vector(rng, 0.03, 0.35), uniform_vector(rng, 0.25, 0.75),
-                 uniform_vector(rng, 0.6, 0.97)};
+    t.colours = {uniform_vector(rng, 0.02, 0.2), uniform_vector(rng, 0.2, 0.8),
+                 uniform_vector(rng, 0.7, 1.0)};
     t.rotation = uniform_rotation(rng);
     t.offset = uniform_vector(rng, 0.0, 4.0);
     return t;

@@ -27,7 +27,8 @@ constexpr int texture_kind_count = 6;
 const char* texture_kind_name(TextureKind kind);
 
 // Definitions, with u = rotation x (texture frame), p = noise_frequency u + offset (noise
-// coordinate), q = pattern_frequency u + offset (pattern coordinate):
+// coordinate), q = pattern_frequency u + offset + turbulence fbm(p) (1, 1, 1) (the pattern
+// coordinate, warped by the noise):
 //   noise(p, s)  improved gradient noise (Perlin 2002: quintic fade, 12 edge gradients picked by
 //                the low 4 bits of hash(floor(p), s)), in about [-1, 1]
 //   fbm(p)       sum_k gain^k noise(p_k, seed + k) / sum_k gain^k over k < octaves, with
@@ -37,10 +38,11 @@ const char* texture_kind_name(TextureKind kind);
 // and the scalar s in [0, 1] that picks the colour, by kind:
 //   Uniform  colours[0] everywhere (no s)
 //   Noise    s = n
-//   Marble   s = (1 - detail) (0.5 + 0.5 sin(pi (q.x + turbulence fbm(p)))) + detail n
+//   Marble   s = (1 - detail) (0.5 + 0.5 sin(pi q.x)) + detail n
 //   Cells    s = (1 - detail) cell(floor(q)) + detail n, cell() uniform in [0, 1) per lattice cell
-//   Dots     s = (1 - detail) dot(q) + detail n, dot() = 1 inside a sphere of radius
-//            feature (0.7 .. 1, random per cell) about a random point of each cell, else 0
+//   Dots     s = (1 - detail) dot(q) + detail n, dot() = a shade in [0.55, 1) of each cell's own
+//            inside a sphere of radius feature (0.7 .. 1, random per cell) about a random
+//            point of the cell, else 0
 //   Grid     s = (1 - detail) line(q) + detail n, line() = 1 within feature of a lattice plane
 // clamped to [0, 1]; the albedo blends colours[0] -> colours[1] over s in [0, 0.5] and
 // colours[1] -> colours[2] over [0.5, 1].
@@ -50,8 +52,8 @@ struct SolidTexture {
     double noise_frequency = 3.0;   // lattice cells per unit length of the coarsest octave
     double pattern_frequency = 8.0; // cells, dots or grid cells per unit length; marble: veins
     double gain = 0.5;              // amplitude ratio of successive octaves
-    double contrast = 2.0;          // spread of the noise about 0.5 (fbm mostly lies in +-0.5)
-    double turbulence = 0.0;        // marble: how far the noise bends the veins
+    double contrast = 6.0;          // spread of the noise about 0.5 (fbm's spread is ~0.1)
+    double turbulence = 0.0;        // how far the noise warps the pattern (in pattern cells)
     double detail = 0.3;            // weight of the noise over the pattern
     double feature = 0.25;          // dots: radius; grid: half line width (in pattern cells)
     std::uint32_t seed = 0;         // of the lattice hashes; < 2^24 (exact as a float)
@@ -89,7 +91,7 @@ struct SolidTexture {
 // A textured (not Uniform) texture drawn from `rng`: a random kind, frequencies chosen so that
 // features from about a third of the object down to a few hundredths of it exist (visible at
 // 64-256 px when the unit-sphere object fills most of the image), a dark, a middle and a bright
-// colour (every channel of the bright one exceeds the dark one's by at least 0.25), and a random
+// colour (every channel of the bright one exceeds the dark one's by at least 0.5), and a random
 // orientation and offset.
 SolidTexture random_solid_texture(SplitMix64& rng);
 // The same from a seed (for meshes and `gcray render --texture`).

@@ -135,15 +135,15 @@ TEST(ProceduralTexture, GeneratorGivesEightyPercentSolidTextures) {
         const SolidTexture& t = o.texture;
         kinds.insert(static_cast<int>(t.kind));
         EXPECT_NE(t.kind, TextureKind::Uniform);
-        // Coarse: the first octave's cells are a third of the object or larger; fine: several
-        // octaves, the finest between 1/12 and 1/48 of a unit.
-        EXPECT_LE(t.noise_frequency, 4.0);
+        // Coarse: the first octave's cells are a sixth of the object's radius or larger; fine:
+        // several octaves, the finest between 1/12 and 1/24 of a unit (4 px at 256 px).
+        EXPECT_LE(t.noise_frequency, 6.0);
         EXPECT_GE(t.octaves, 3);
         const double finest = t.noise_frequency * std::ldexp(1.0, t.octaves - 1);
         EXPECT_GE(finest, 12.0) << "seed " << seed;
-        EXPECT_LE(finest, 48.0) << "seed " << seed;
+        EXPECT_LE(finest, 24.0) << "seed " << seed;
         for (int c = 0; c < 3; ++c)
-            EXPECT_GE(t.colours[2][c] - t.colours[0][c], 0.25) << "seed " << seed;
+            EXPECT_GE(t.colours[2][c] - t.colours[0][c], 0.5) << "seed " << seed;
     }
     std::printf("%d of %d objects textured\n", solid, seeds);
     // Binomial(400, 0.8): sd 8, so +-32 is 4 sd.
@@ -187,11 +187,12 @@ TEST(ProceduralTexture, EveryKindVariesAtCoarseAndFineScales) {
     }
 }
 
-// Cells with no noise are constant on each lattice cell of the pattern (the hash sees only
-// floor()), and differ between cells.
+// Cells with no noise (neither its weight nor its warp) are constant on each lattice cell of the
+// pattern (the hash sees only floor()), and differ between cells.
 TEST(ProceduralTexture, CellsAreConstantPerLatticeCell) {
     SolidTexture t = texture_of_kind(TextureKind::Cells, 1);
     t.detail = 0.0;
+    t.turbulence = 0.0;
     t.rotation.setIdentity();
     t.offset.setZero();
     t.pattern_frequency = 4.0; // cells of 0.25
@@ -219,9 +220,10 @@ TEST(ProceduralLighting, RangesSpreadAndDeterminism) {
         ++quadrant[(l.to_light.x() >= 0 ? 0 : 1) + (l.to_light.y() >= 0 ? 0 : 2)];
         // Every view is lit: a surface facing away still gets the ambient term; the lit side
         // does not saturate.
-        EXPECT_GE(l.ambient, 0.25);
-        EXPECT_LE(l.ambient, 0.4);
-        EXPECT_GE(l.ambient + l.diffuse, 0.85 - 1e-12);
+        EXPECT_GE(l.ambient, 0.4);
+        EXPECT_LE(l.ambient, 0.6);
+        EXPECT_GE(l.ambient + l.diffuse, 0.95 - 1e-12);
+        EXPECT_GE(l.diffuse, 0.35); // the light still shades
         EXPECT_LE(l.ambient + l.diffuse, 1.0 + 1e-12);
         EXPECT_EQ(l.background, Vector3d::Zero());
     }
@@ -240,6 +242,6 @@ TEST(ProceduralLighting, RangesSpreadAndDeterminism) {
     EXPECT_EQ(lit.lighting.to_light, gcray::scenes::sample_lighting(7).to_light);
     EXPECT_EQ(lit.lighting.background, s.lighting.background);
     gcray::scenes::LightingRanges bad;
-    bad.ambient_max = 0.9; // above total_min: the diffuse term could go negative
+    bad.ambient_max = 0.97; // above total_min: the diffuse term could go negative
     EXPECT_THROW(gcray::scenes::sample_lighting(1, bad), InvalidArgument);
 }
