@@ -116,7 +116,7 @@ class ColmapRun {
                                             "--image_path",
                                             images,
                                             "--ImageReader.single_camera",
-                                            "1",
+                                            options_.single_camera ? "1" : "0",
                                             "--ImageReader.camera_model",
                                             options_.camera_model,
                                             "--SiftExtraction.use_gpu",

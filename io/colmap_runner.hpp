@@ -4,7 +4,7 @@
 // (a failed scene), never an exception: only bad arguments to run_colmap throw.
 //
 // Steps, each a separate `colmap` process with its own wall-clock limit, in a fresh work dir:
-//   feature_extractor  --ImageReader.single_camera 1 --ImageReader.camera_model <model>
+//   feature_extractor  --ImageReader.single_camera 1|0 --ImageReader.camera_model <model>
 //                      --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads <n>
 //   exhaustive_matcher --SiftMatching.use_gpu 0 --SiftMatching.num_threads <n>
 //   mapper             --Mapper.num_threads <n>
@@ -34,6 +34,9 @@ struct ColmapOptions {
     // Intrinsics COLMAP estimates, one camera shared by all views (ours share one K).
     // SIMPLE_PINHOLE: f, cx, cy; PINHOLE: fx, fy, cx, cy.
     std::string camera_model = "SIMPLE_PINHOLE";
+    // One camera (intrinsics) shared by all views, or one per view (for rigs whose views were
+    // taken with different focal lengths, as the seeded rigs of model/scenes/camera_sampling.hpp).
+    bool single_camera = true;
     // Folder in which the work dir "gcray-colmap-XXXXXX" is made; empty: the system temp dir.
     std::string work_root;
     bool keep_work_dir = false; // keep it (database, models, log) for inspection

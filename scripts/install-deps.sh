@@ -9,8 +9,9 @@ core=(cmake make g++ ccache pkg-config ocl-icd-opencl-dev opencl-c-headers openc
       libgtest-dev oclgrind)
 icd=(pocl-opencl-icd)
 # python3-torch, python3-numpy: only for the PyTorch reference checks in tests/reference/.
+# libcgal-demo: its data.tar.gz holds the real-mesh test set (DESIGN.md section 7).
 full=(libopenblas-dev libclblast-dev libeigen3-dev libopencv-dev nlohmann-json3-dev libvtk9-dev colmap
-      libcgal-dev libtomlplusplus-dev python3-torch python3-numpy)
+      libcgal-dev libcgal-demo libtomlplusplus-dev python3-torch python3-numpy)
 
 want=("${core[@]}")
 # On a machine that already has a vendor ICD (e.g. a GPU node) PoCL is still useful as the

@@ -56,8 +56,18 @@ geom::Camera sample_camera(std::uint64_t seed, int index, int width, int height,
     if (index < 0)
         throw InvalidArgument("camera sampling: negative camera index " + std::to_string(index));
     SplitMix64 rng(derive_seed(seed, static_cast<std::uint64_t>(index)));
-    const double azimuth = deg * rng.uniform(ranges.azimuth_min_deg, ranges.azimuth_max_deg);
-    const double elevation = deg * rng.uniform(ranges.elevation_min_deg, ranges.elevation_max_deg);
+    double u_azimuth = rng.uniform(), u_elevation = rng.uniform();
+    if (ranges.low_discrepancy) {
+        SplitMix64 start(derive_seed(seed, 0x6b726f6eull)); // "kron": shared by the whole rig
+        const double golden = 0.6180339887498949, root2 = 0.4142135623730950;
+        u_azimuth = std::fmod(start.uniform() + golden * index, 1.0);
+        u_elevation = std::fmod(start.uniform() + root2 * index, 1.0);
+    }
+    const double azimuth = deg * (ranges.azimuth_min_deg +
+                                  (ranges.azimuth_max_deg - ranges.azimuth_min_deg) * u_azimuth);
+    const double elevation =
+        deg * (ranges.elevation_min_deg +
+               (ranges.elevation_max_deg - ranges.elevation_min_deg) * u_elevation);
     const double span = rng.uniform(ranges.span_min, ranges.span_max);
     const double fov = deg * rng.uniform(ranges.fov_min_deg, ranges.fov_max_deg);
     const double distance = framing_distance(span, fov, ranges.bounding_radius);

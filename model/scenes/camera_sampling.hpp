@@ -24,6 +24,13 @@ struct CameraRanges {
     // The look-at point is uniform in a ball of this radius (a shift of the object in the image
     // of about jitter / distance / tan(fov / 2) of the half height, under 3% here).
     double target_jitter = 0.02;
+    // Dense captures (e.g. 30 views for COLMAP): camera i's azimuth and elevation are point i of
+    // a Kronecker sequence (steps of the golden ratio and sqrt 2 in the two unit ranges, from a
+    // start drawn from the seed) instead of independent draws, so every prefix of the rig covers
+    // the band evenly; 30 independent azimuths leave gaps of ~50 degrees, too wide for feature
+    // matching to bridge. Training rigs keep independent draws: with this, the relative pose of
+    // cameras i and j would depend on i - j.
+    bool low_discrepancy = false;
 };
 
 // The eye distance at which a sphere of `radius` about the look-at point spans `span` of the

@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -486,6 +487,37 @@ TEST(CameraSampling, SeededAndIndependentOfRigSize) {
         EXPECT_EQ(a[i].K, b[i].K);
     }
     EXPECT_NE(sample_cameras(6, 1, 32, 32)[0].t, a[0].t);
+}
+
+// Dense captures: the Kronecker rig keeps the ranges, spreads 30 azimuths with no gap above
+// 25 degrees (independent draws leave ~50), and like the independent rig, camera i does not
+// depend on the rig size.
+TEST(CameraSampling, LowDiscrepancyRigsSpreadTheViews) {
+    using gcray::scenes::sample_cameras;
+    gcray::scenes::CameraRanges dense;
+    dense.low_discrepancy = true;
+    const double deg = 180.0 / pi;
+    for (std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+        const auto cams = sample_cameras(seed, 30, 64, 64, dense);
+        std::vector<double> azimuths;
+        for (const auto& c : cams) {
+            const Vector3d eye = c.centre();
+            double azimuth = deg * std::atan2(eye.y(), eye.x());
+            azimuths.push_back(azimuth < 0 ? azimuth + 360.0 : azimuth);
+            const double elevation = deg * std::asin(eye.z() / eye.norm());
+            EXPECT_GE(elevation, -10.0 - 1e-9);
+            EXPECT_LE(elevation, 60.0 + 1e-9);
+        }
+        std::sort(azimuths.begin(), azimuths.end());
+        double gap = 360.0 - azimuths.back() + azimuths.front();
+        for (std::size_t i = 1; i < azimuths.size(); ++i)
+            gap = std::max(gap, azimuths[i] - azimuths[i - 1]);
+        EXPECT_LT(gap, 25.0) << "seed " << seed;
+        const auto prefix = sample_cameras(seed, 5, 64, 64, dense);
+        for (int i = 0; i < 5; ++i)
+            EXPECT_EQ(prefix[i].t, cams[i].t);
+        EXPECT_NE(sample_cameras(seed, 1, 64, 64)[0].t, cams[0].t);
+    }
 }
 
 TEST(CameraSampling, RejectsBadInput) {
