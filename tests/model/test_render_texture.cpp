@@ -72,6 +72,22 @@ TEST(RenderTexture, SdfMatchesHostReferenceForEveryKind) {
     }
 }
 
+// The colour modes from before the solid textures (no longer drawn by the generator, but valid)
+// still render as the host reference does.
+TEST(RenderTexture, OlderColourModesMatchHostReference) {
+    Renderer renderer(gcray::test::context());
+    for (ColourMode mode : {ColourMode::PerPart, ColourMode::Checker, ColourMode::Stripes}) {
+        ProceduralObject object = ProceduralObject::generate(8);
+        object.colour_mode = mode;
+        const auto cams = gcray::scenes::sample_cameras(8, 3, 64, 64);
+        const Diff d =
+            compare(renderer.render(object, cams), gcray::render::render_reference(object, cams));
+        expect_agreement(d, mode == ColourMode::PerPart   ? "per-part"
+                            : mode == ColourMode::Checker ? "checker"
+                                                          : "stripes");
+    }
+}
+
 TEST(RenderTexture, MeshMatchesHostReferenceForEveryKind) {
     auto& ctx = gcray::test::context();
     Renderer renderer(ctx);
