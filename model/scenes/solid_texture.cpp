@@ -287,19 +287,19 @@ SolidTexture random_solid_texture(SplitMix64& rng) {
              : u < 0.8 ? TextureKind::Cells
              : u < 0.9 ? TextureKind::Dots
                        : TextureKind::Grid;
-    // Coarsest noise cells of 1/6 to 1/3 of the object's radius; the finest octave stays at or
-    // above ~1/24 of a unit (about four pixels at 256 px): finer detail is sampled once per
-    // pixel, so it aliases differently in every view and only blurs the features SIFT matches.
-    t.noise_frequency = rng.uniform(3.0, 6.0);
+    // Coarsest noise cells of 1/8 to 1/4 of the object's radius (thin meshes show little more
+    // than that of their surface); the finest octave stays at or above ~1/32 of a unit (about
+    // three pixels at 256 px): finer detail is sampled once per pixel, so it aliases differently
+    // in every view and only blurs the features SIFT matches.
+    t.noise_frequency = rng.uniform(4.0, 8.0);
     t.octaves = 4 + static_cast<int>(rng.below(2));
-    while (t.octaves > 3 && t.noise_frequency * std::ldexp(1.0, t.octaves - 1) > 24.0)
+    while (t.octaves > 3 && t.noise_frequency * std::ldexp(1.0, t.octaves - 1) > 32.0)
         --t.octaves;
     // Gain near 0.7 keeps the finer octaves strong (SIFT finds its blobs at 4-30 px). The fbm's
-    // standard deviation is only ~0.1, so a contrast of 4-6 spreads it over the whole palette,
-    // clipping a good part to the dark and bright ends: sharp-edged patches, whose corners and
-    // blobs SIFT detects far more often than those of smooth shading.
+    // standard deviation is only ~0.1, so a contrast of 3-4.5 spreads it over the whole palette,
+    // clipping only its peaks: more clipping leaves flat patches, in which SIFT finds nothing.
     t.gain = rng.uniform(0.6, 0.75);
-    t.contrast = rng.uniform(4.0, 6.0);
+    t.contrast = rng.uniform(3.0, 4.5);
     t.pattern_frequency = t.noise_frequency;
     t.detail = 0.0;
     switch (t.kind) {

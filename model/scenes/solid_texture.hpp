@@ -52,7 +52,7 @@ struct SolidTexture {
     double noise_frequency = 3.0;   // lattice cells per unit length of the coarsest octave
     double pattern_frequency = 8.0; // cells, dots or grid cells per unit length; marble: veins
     double gain = 0.5;              // amplitude ratio of successive octaves
-    double contrast = 6.0;          // spread of the noise about 0.5 (fbm's spread is ~0.1)
+    double contrast = 4.0;          // spread of the noise about 0.5 (fbm's spread is ~0.1)
     double turbulence = 0.0;        // how far the noise warps the pattern (in pattern cells)
     double detail = 0.3;            // weight of the noise over the pattern
     double feature = 0.25;          // dots: radius; grid: half line width (in pattern cells)

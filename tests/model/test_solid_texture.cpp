@@ -135,13 +135,13 @@ TEST(ProceduralTexture, GeneratorGivesEightyPercentSolidTextures) {
         const SolidTexture& t = o.texture;
         kinds.insert(static_cast<int>(t.kind));
         EXPECT_NE(t.kind, TextureKind::Uniform);
-        // Coarse: the first octave's cells are a sixth of the object's radius or larger; fine:
-        // several octaves, the finest between 1/12 and 1/24 of a unit (4 px at 256 px).
-        EXPECT_LE(t.noise_frequency, 6.0);
+        // Coarse: the first octave's cells are an eighth of the object's radius or larger;
+        // fine: several octaves, the finest between 1/16 and 1/32 of a unit (3 px at 256 px).
+        EXPECT_LE(t.noise_frequency, 8.0);
         EXPECT_GE(t.octaves, 3);
         const double finest = t.noise_frequency * std::ldexp(1.0, t.octaves - 1);
-        EXPECT_GE(finest, 12.0) << "seed " << seed;
-        EXPECT_LE(finest, 24.0) << "seed " << seed;
+        EXPECT_GE(finest, 16.0) << "seed " << seed;
+        EXPECT_LE(finest, 32.0) << "seed " << seed;
         for (int c = 0; c < 3; ++c)
             EXPECT_GE(t.colours[2][c] - t.colours[0][c], 0.5) << "seed " << seed;
     }
