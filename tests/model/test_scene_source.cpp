@@ -86,8 +86,8 @@ TEST(SceneSource, FrameRaysAndSamplesAreConsistent) {
                 const Eigen::Vector3d c = s.cameras[static_cast<std::size_t>(i)].centre();
                 EXPECT_LE((c.cross(r.v[k]) - r.m[k]).norm(), 1e-12);
             }
-        // The unit sphere spans 60-95% of the image height (camera_sampling.hpp), so the object
-        // fills a good part of the image: some but not all rays hit.
+        // Cameras 2-3 units away with a 30-50 degree FOV see the unit-sphere object fill a good
+        // part of the image: some but not all rays hit.
         EXPECT_GT(foreground, 8 * 4);
         EXPECT_LT(foreground, 8 * S * S);
 
