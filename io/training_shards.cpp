@@ -231,9 +231,10 @@ std::vector<data::TrainingScene> read_training_shard(const std::string& path) {
 }
 
 void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOptions& options) {
-    if (options.scenes < 1 || options.shard_size < 1 || options.views < 2 || options.views > 8)
-        throw InvalidArgument("prepare_training_data: need scenes >= 1, shard_size >= 1 and "
-                              "views in [2, 8]");
+    if (options.scenes < 1 || options.shard_size < 1 || options.views < 2 || options.views > 8 ||
+        options.workers < 1 || options.worker < 0 || options.worker >= options.workers)
+        throw InvalidArgument("prepare_training_data: need scenes >= 1, shard_size >= 1, views "
+                              "in [2, 8] and 0 <= worker < workers");
     options.source.validate();
     const int shards = (options.scenes + options.shard_size - 1) / options.shard_size;
     json manifest = {{"format", kDataFormat},    {"version", 1},
@@ -281,6 +282,8 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
     int rendered = 0;
     for (int k = 0; k < shards_needed; ++k) {
         const fs::path path = folder / shard_name(k);
+        if (k % options.workers != options.worker)
+            continue; // another worker's
         if (fs::exists(path)) {
             if (options.progress)
                 options.progress(k + 1, shards_needed, 0.0);

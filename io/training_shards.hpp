@@ -44,6 +44,9 @@ struct PrepareOptions {
     int shard_size = 500;
     int views = 8;
     data::SceneSourceOptions source;
+    // Render only shards k with k % workers == worker: several processes can share a split
+    // (each writes the same manifest; shards are written atomically).
+    int worker = 0, workers = 1;
     // Called after each shard: shards done, shards in all, scenes per second.
     std::function<void(int, int, double)> progress;
 };

@@ -8,8 +8,10 @@
 
 namespace gcray::train {
 
-io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::ModelConfig& c,
-                            const std::string& split, std::ostream& out) {
+namespace {
+
+io::PrepareOptions prepare_options(const TrainOptions& o, const net::ModelConfig& c,
+                                   const std::string& split, std::ostream& out) {
     if (split != "train" && split != "val")
         throw InvalidArgument("load_split: the split must be \"train\" or \"val\"");
     io::PrepareOptions p;
@@ -23,14 +25,34 @@ io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::Mode
     p.source.render_size = o.render_size;
     p.source.solid_textures = o.solid_textures;
     const std::filesystem::path folder = std::filesystem::path(o.data_dir) / split;
-    p.progress = [&](int done, int total, double rate) {
+    p.progress = [&out, folder](int done, int total, double rate) {
         if (rate > 0)
             out << "data: " << folder.string() << ": shard " << done << "/" << total << " (" << rate
                 << " scenes/s)\n"
                 << std::flush;
     };
-    io::prepare_training_data(ctx, folder, p);
-    return io::load_training_data(folder, p.scenes);
+    return p;
+}
+
+std::filesystem::path split_folder(const TrainOptions& o, const std::string& split) {
+    return std::filesystem::path(o.data_dir) / split;
+}
+
+} // namespace
+
+void prepare_split(Context& ctx, const TrainOptions& o, const net::ModelConfig& c,
+                   const std::string& split, std::ostream& out, int worker, int workers) {
+    io::PrepareOptions p = prepare_options(o, c, split, out);
+    p.worker = worker;
+    p.workers = workers;
+    io::prepare_training_data(ctx, split_folder(o, split), p);
+}
+
+io::TrainingData load_split(Context& ctx, const TrainOptions& o, const net::ModelConfig& c,
+                            const std::string& split, std::ostream& out) {
+    const io::PrepareOptions p = prepare_options(o, c, split, out);
+    io::prepare_training_data(ctx, split_folder(o, split), p);
+    return io::load_training_data(split_folder(o, split), p.scenes);
 }
 
 } // namespace gcray::train

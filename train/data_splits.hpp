@@ -16,4 +16,8 @@ io::TrainingData load_split(Context& ctx, const TrainOptions& options,
                             const net::ModelConfig& config, const std::string& split,
                             std::ostream& out);
 
+// Renders this worker's share of a split (shards k with k % workers == worker) without loading.
+void prepare_split(Context& ctx, const TrainOptions& options, const net::ModelConfig& config,
+                   const std::string& split, std::ostream& out, int worker = 0, int workers = 1);
+
 } // namespace gcray::train

@@ -48,6 +48,8 @@ const char* kHelp =
     "  --render-size PX     renders are PX^2 before the crop to the model's size (default 96)\n"
     "  --no-textures        every object one uniform albedo (a study arm; use its own --data)\n"
     "  --prepare-only       render the data splits (resumable) and exit; needs no --run\n"
+    "  --prepare-worker I/W with --prepare-only: render only shards k = I mod W (run W of\n"
+    "                       these side by side to use W cores)\n"
     "  --no-sdf-condition   ablation: the denoiser sees zeros instead of F(e(R_t))\n"
     "  --no-surface-loss    ablation: lambda_surf = 0\n"
     "  --device SEL         OpenCL device (index or name substring)\n\n"
@@ -106,6 +108,8 @@ int run_train(const std::vector<std::string>& args) {
          "checkpoint-minutes",
          "keep-last",
          "log-every",
+         "render-size",
+         "prepare-worker",
          "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
@@ -162,8 +166,21 @@ int run_train(const std::vector<std::string>& args) {
             throw UsageError("--prepare-only renders the data of a new run's options");
         Context ctx(opt.get("device"));
         const net::ModelConfig config = train::apply_ablations(setup.config, setup.options);
+        int worker = 0, workers = 1;
+        if (opt.has("prepare-worker")) {
+            const std::string w = opt.get("prepare-worker");
+            const std::size_t slash = w.find('/');
+            try {
+                worker = std::stoi(w.substr(0, slash));
+                workers = slash == std::string::npos ? 0 : std::stoi(w.substr(slash + 1));
+            } catch (const std::exception&) {
+                workers = 0;
+            }
+            if (workers < 1 || worker < 0 || worker >= workers)
+                throw UsageError("--prepare-worker must be I/W with 0 <= I < W, got '" + w + "'");
+        }
         for (const char* split : {"train", "val"})
-            train::load_split(ctx, setup.options, config, split, std::cerr);
+            train::prepare_split(ctx, setup.options, config, split, std::cerr, worker, workers);
         std::cerr << "data ready in " << setup.options.data_dir << "\n";
         return kExitOk;
     }

@@ -24,7 +24,7 @@ namespace gcray::data {
 // The version of what a seed renders: bump it whenever objects, textures, lighting, cameras or
 // the crop change, so that pre-rendered data made before (io/training_shards.hpp) is refused
 // instead of silently mixing two generators.
-constexpr int kSceneGeneratorVersion = 2;
+constexpr int kSceneGeneratorVersion = 3;
 
 struct SceneSourceOptions {
     int min_views = 2, max_views = 8; // N is uniform in [min_views, max_views] per seed
