@@ -3,11 +3,14 @@
 // tables in Markdown on stdout, every per-subset value as JSON, progress on stderr.
 #include "examples/gcray/commands.hpp"
 
+#include "io/checkpoint.hpp"
 #include "io/colmap_pose_source.hpp"
 #include "io/dataset.hpp"
 #include "io/eval_report.hpp"
+#include "io/model_views.hpp"
 #include "model/eval/evaluation.hpp"
 #include "model/eval/pose_sources.hpp"
+#include "model/infer/model_pose_source.hpp"
 #include "runtime/error.hpp"
 
 #include <chrono>
@@ -38,6 +41,11 @@ const char* kHelp =
     "                             distance 1); gt-noise:R,T sets the two apart (default 0)\n"
     "  --method colmap            COLMAP (CPU SIFT, exhaustive matching, mapper) on the subset\n"
     "  --method floor             every camera at the training rig's mean relative pose\n"
+    "  --method gcray:WEIGHTS     the trained model (weights.safetensors of a run, or one of its\n"
+    "                             checkpoints): images cropped around their masks, the sampler\n"
+    "                             (all T DDPM steps, or --ddim-steps K), rays -> cameras\n"
+    "  --ddim-steps K             gcray's sampler: K deterministic DDIM steps (default 0 = DDPM)\n"
+    "  --device SEL               OpenCL device of the gcray method\n"
     "  --views A:B                N from A to B inclusive (default 2:8; N > a scene's views is\n"
     "                             skipped for it)\n"
     "  --subsets K                subsets per scene and N (default 5)\n"
@@ -99,8 +107,43 @@ std::pair<int, int> parse_views(const std::string& text) {
     }
 }
 
+// `--method gcray:WEIGHTS`: the trained model from a weights file (or a training checkpoint's
+// weights), on its own device context, fed by the one input path.
+class GcrayMethod : public eval::PoseSource {
+  public:
+    GcrayMethod(const std::string& weights, const std::string& device, int ddim_steps)
+        : ctx_(device), net_(ctx_, io::checkpoint_config(weights), net::Limits{1, 1, 1}) {
+        io::load_weights(ctx_, net_, weights);
+        data::CropSettings crop;
+        crop.out_size = net_.config().image_size;
+        infer::ModelPoseSourceOptions o;
+        o.label = "gcray";
+        o.sampler.kind =
+            ddim_steps > 0 ? diffusion::SamplerKind::ddim : diffusion::SamplerKind::ddpm;
+        o.sampler.steps = ddim_steps;
+        source_ =
+            std::make_unique<infer::ModelPoseSource>(ctx_, net_, io::file_view_preparer(crop), o);
+    }
+    std::string name() const override { return source_->name(); }
+    eval::Prediction predict(const eval::EvalScene& scene, const std::vector<int>& views,
+                             std::uint64_t seed) override {
+        return source_->predict(scene, views, seed);
+    }
+
+  private:
+    Context ctx_;
+    net::GCRayNet net_;
+    std::unique_ptr<infer::ModelPoseSource> source_;
+};
+
 std::unique_ptr<eval::PoseSource> make_method(const std::string& spec,
-                                              const io::ColmapOptions& colmap) {
+                                              const io::ColmapOptions& colmap,
+                                              const std::string& device, int ddim_steps) {
+    if (spec.rfind("gcray:", 0) == 0) {
+        if (spec.size() <= 6)
+            throw UsageError("--method gcray:WEIGHTS needs a weights file");
+        return std::make_unique<GcrayMethod>(spec.substr(6), device, ddim_steps);
+    }
     if (spec == "gt-noise" || spec.rfind("gt-noise:", 0) == 0) {
         const std::string sigma = spec.size() > 9 ? spec.substr(9) : "";
         try {
@@ -113,7 +156,8 @@ std::unique_ptr<eval::PoseSource> make_method(const std::string& spec,
         return std::make_unique<io::ColmapPoseSource>(colmap);
     if (spec == "floor")
         return std::make_unique<eval::FloorPoseSource>();
-    throw UsageError("unknown method '" + spec + "' (gt-noise[:SIGMA], colmap, floor)");
+    throw UsageError("unknown method '" + spec +
+                     "' (gt-noise[:SIGMA], colmap, floor, gcray:WEIGHTS)");
 }
 
 // Scenes of gcray render keep the object centre at the origin; for others the GT centre is the
@@ -148,7 +192,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
     const Options opt(args, {"help", "json"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
-                       "colmap-threads"});
+                       "colmap-threads", "device", "ddim-steps"});
     if (!opt.has("data"))
         throw UsageError("--data DIR is required");
     if (method_specs.empty())
@@ -181,7 +225,8 @@ int run_eval(const std::vector<std::string>& raw_args) {
     std::vector<std::unique_ptr<eval::PoseSource>> owned;
     std::vector<eval::PoseSource*> methods;
     for (const std::string& spec : method_specs) {
-        owned.push_back(make_method(spec, colmap));
+        owned.push_back(make_method(spec, colmap, opt.get("device"),
+                                    static_cast<int>(opt.get_int("ddim-steps", 0))));
         methods.push_back(owned.back().get());
     }
 

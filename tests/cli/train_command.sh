@@ -2,7 +2,8 @@
 # Checks `gcray train` as a batch job sees it: --help and usage errors (exit 1); a run killed
 # with SIGKILL between checkpoints resumes from the last one and ends with the same losses, the
 # same log and the same weights as an uninterrupted run; SIGTERM writes a checkpoint and exits 0;
-# a corrupt checkpoint is refused on resume (exit 2, naming the file).
+# a corrupt checkpoint is refused on resume (exit 2, naming the file); the weights serve as
+# `gcray eval --method gcray:WEIGHTS`.
 # Usage: train_command.sh <path-to-gcray> <path-to-configs/tiny.toml>
 set -u
 gcray="$1"
@@ -50,6 +51,12 @@ if ! cmp -s "$tmp/whole/weights.safetensors" "$tmp/killed/weights.safetensors"; 
     fail=1
 fi
 [[ $(ls "$tmp/killed/checkpoints" | grep -c '^step_') -le 2 ]] || { echo "FAIL: --keep-last 2 kept more"; fail=1; }
+
+# The trained weights as an eval method (cropped file views -> sampler -> cameras).
+"$gcray" render --out "$tmp/ds" --procedural --seeds 0:2 --views 3 --size 48 >/dev/null 2>&1
+expect 0 "| gcray |" eval --data "$tmp/ds" --method "gcray:$tmp/whole/weights.safetensors" \
+    --views 2:3 --subsets 1 --ddim-steps 5
+expect 2 "missing.safetensors" eval --data "$tmp/ds" --method "gcray:$tmp/missing.safetensors"
 
 # SIGTERM: a checkpoint, exit 0, "stopped by signal".
 "$gcray" train "${common[@]}" --steps 100000 --run "$tmp/term" >"$tmp/t.log" 2>&1 &
