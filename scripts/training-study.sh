@@ -4,7 +4,7 @@
 # same held-out scenes. Runs one arm per call, in the background-friendly way (no terminal
 # needed); `scripts/study_table.py RUNS` prints the table.
 #
-#   scripts/training-study.sh ARM [HOURS]     ARM: base eps wide lr1e-3 notex stem16 ...
+#   scripts/training-study.sh ARM [HOURS]     ARM: base stem16 curric eps lr1e-3 notex wide
 #   scripts/training-study.sh all [HOURS]     every arm in turn (skipping finished ones)
 #
 # Runs go to $GCRAY_RUNS (default /var/tmp/gcray-runs/study/ARM), data to $GCRAY_DATA (default
@@ -15,7 +15,7 @@ source "$root/scripts/env.sh"
 arm="${1:?usage: training-study.sh ARM|all [HOURS]}"
 hours="${2:-0.33}"
 if [[ "$arm" == all ]]; then
-  for a in base stem16 eps lr1e-3 notex wide; do "$0" "$a" "$hours"; done
+  for a in base stem16 curric eps lr1e-3 notex wide; do "$0" "$a" "$hours"; done
   exit 0
 fi
 runs="${GCRAY_RUNS:-/var/tmp/gcray-runs/study}"
@@ -41,6 +41,7 @@ case "$arm" in
   lr1e-3) extra+=(--lr 1e-3) ;;
   notex) extra+=(--no-textures); data="$data-notex" ;;
   stem16) set_key conv_stem 16 ;;
+  curric) extra+=(--curriculum 3000:45) ;;  # views' spread 45 -> 180 degrees over 3000 steps
   *) echo "unknown arm $arm" >&2; exit 1 ;;
 esac
 sed -i "s|^name = .*|name = \"study-$arm\"|" "$config"

@@ -5,7 +5,10 @@
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <string>
+#include <utility>
 
 namespace gcray::train {
 
@@ -20,6 +23,42 @@ std::uint64_t step_seed(std::uint64_t run_seed, std::int64_t step) {
 }
 
 } // namespace
+
+double view_spread_limit_deg(const TrainOptions& o, std::int64_t step) {
+    if (o.curriculum_steps <= 0)
+        return 180.0;
+    const double progress = std::min(1.0, static_cast<double>(step) / o.curriculum_steps);
+    return o.curriculum_start_deg + (180.0 - o.curriculum_start_deg) * progress;
+}
+
+std::vector<int> views_within(const data::TrainingScene& scene, int n, double limit_deg,
+                              scenes::SplitMix64& rng) {
+    if (n < 1 || n > scene.views)
+        throw InvalidArgument("views_within: need 1 <= n <= the scene's views");
+    const int first = static_cast<int>(rng.below(static_cast<std::uint64_t>(scene.views)));
+    const Eigen::Vector3d c0 = scene.cameras[static_cast<std::size_t>(first)].centre().normalized();
+    std::vector<std::pair<double, int>> others; // (angle, view)
+    for (int v = 0; v < scene.views; ++v)
+        if (v != first) {
+            const Eigen::Vector3d c =
+                scene.cameras[static_cast<std::size_t>(v)].centre().normalized();
+            others.emplace_back(std::acos(std::clamp(c0.dot(c), -1.0, 1.0)) * 180.0 / M_PI, v);
+        }
+    std::sort(others.begin(), others.end());
+    std::size_t close = 0;
+    while (close < others.size() && others[close].first <= limit_deg)
+        ++close;
+    // Draw n - 1 of the close ones (all of them and the nearest others when too few).
+    const std::size_t pool = std::max(close, static_cast<std::size_t>(n - 1));
+    for (std::size_t i = 0; i + 1 < static_cast<std::size_t>(n); ++i) {
+        const std::size_t j = i + static_cast<std::size_t>(rng.below(pool - i));
+        std::swap(others[i], others[j]);
+    }
+    std::vector<int> views{first};
+    for (int i = 0; i + 1 < n; ++i)
+        views.push_back(others[static_cast<std::size_t>(i)].second);
+    return views;
+}
 
 BatchSource::BatchSource(const std::vector<data::TrainingScene>& scenes,
                          const TrainOptions& options, const net::ModelConfig& config)
@@ -65,6 +104,8 @@ net::HostBatch BatchSource::batch(std::int64_t step) const {
         if (options_.first_views)
             for (int v = 0; v < s.N; ++v)
                 views.push_back(v);
+        else if (options_.curriculum_steps > 0)
+            views = views_within(scene, s.N, view_spread_limit_deg(options_, step), rng);
         else
             views = data::random_views(scene.views, s.N, rng);
         examples.push_back(data::make_example(scene, views, options_.examples, rng));

@@ -15,6 +15,15 @@
 
 namespace gcray::train {
 
+// The curriculum's limit on the views' spread at `step` (degrees; 180 = none).
+double view_spread_limit_deg(const TrainOptions& options, std::int64_t step);
+
+// N views of `scene`: the first at random, the others at random among those within limit_deg of
+// it (angle between camera directions from the origin, the object centre), topped up with the
+// nearest ones when too few are that close; the others in random order after the first.
+std::vector<int> views_within(const data::TrainingScene& scene, int n, double limit_deg,
+                              scenes::SplitMix64& rng);
+
 class BatchSource {
   public:
     // `scenes` must outlive the source. Throws InvalidArgument for an empty split or scenes with

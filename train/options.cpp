@@ -35,6 +35,8 @@ void visit_fields(Options& o, Visit&& f) {
     f("n_min", o.n_min);
     f("n_max", o.n_max);
     f("first_views", o.first_views);
+    f("curriculum_steps", o.curriculum_steps);
+    f("curriculum_start_deg", o.curriculum_start_deg);
     f("steps", o.steps);
     f("warmup_steps", o.warmup_steps);
     f("lr", o.lr);
@@ -72,6 +74,8 @@ void TrainOptions::validate() const {
     require(batch >= 1 && batch <= 64, "batch must be in [1, 64]");
     require(n_min >= 2 && n_max <= 8 && n_min <= n_max, "need 2 <= n_min <= n_max <= 8");
     require(scene_views >= n_max && scene_views <= 8, "scene_views must be in [n_max, 8]");
+    require(curriculum_steps >= 0 && curriculum_start_deg > 0 && curriculum_start_deg <= 180,
+            "curriculum_steps must be >= 0 and curriculum_start_deg in (0, 180]");
     require(steps >= 1 && warmup_steps >= 0, "steps must be >= 1 and warmup_steps >= 0");
     require(std::isfinite(lr) && lr > 0, "lr must be > 0");
     require(min_lr_ratio >= 0 && min_lr_ratio <= 1, "min_lr_ratio must be in [0, 1]");

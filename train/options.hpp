@@ -30,6 +30,12 @@ struct TrainOptions {
     int batch = 8;
     int n_min = 2, n_max = 8; // N uniform per batch
     bool first_views = false; // views 0..N-1 in order instead of a random subset (overfit checks)
+    // Curriculum over the views' angular spread: for the first curriculum_steps steps the other
+    // views of an example lie within a limit of its first view (the angle between the cameras'
+    // directions from the object centre), growing linearly from curriculum_start_deg to 180.
+    // 0 steps: no curriculum (any subset).
+    int curriculum_steps = 0;
+    double curriculum_start_deg = 45.0;
     int steps = 60000;
     int warmup_steps = 1000;
     float lr = 3e-4f;

@@ -46,6 +46,8 @@ const char* kHelp =
     "  --val-steps K        DDIM steps of the validation sampler (default 20)\n"
     "  --checkpoint-minutes M  (default 10)   --keep-last K (default 3)   --log-every K (25)\n"
     "  --render-size PX     renders are PX^2 before the crop to the model's size (default 96)\n"
+    "  --curriculum K[:DEG] for the first K steps the views of an example lie within a limit\n"
+    "                       of its first view that grows from DEG (default 45) to 180 degrees\n"
     "  --no-textures        every object one uniform albedo (a study arm; use its own --data)\n"
     "  --prepare-only       render the data splits (resumable) and exit; needs no --run\n"
     "  --prepare-worker I/W with --prepare-only: render only shards k = I mod W (run W of\n"
@@ -110,6 +112,7 @@ int run_train(const std::vector<std::string>& args) {
          "log-every",
          "render-size",
          "prepare-worker",
+         "curriculum",
          "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
@@ -122,9 +125,9 @@ int run_train(const std::vector<std::string>& args) {
     setup.run_dir = setup.resume ? opt.get("resume") : opt.get("run");
     if (setup.resume) {
         for (const char* fixed :
-             {"config", "data", "render-size", "no-textures", "prepare-only", "train-scenes",
-              "val-scenes", "steps", "batch", "views", "lr", "warmup", "seed", "ema-decay",
-              "validate-every", "val-steps", "no-sdf-condition", "no-surface-loss"})
+             {"config", "data", "render-size", "no-textures", "prepare-only", "curriculum",
+              "train-scenes", "val-scenes", "steps", "batch", "views", "lr", "warmup", "seed",
+              "ema-decay", "validate-every", "val-steps", "no-sdf-condition", "no-surface-loss"})
             if (opt.has(fixed))
                 throw UsageError(std::string("--") + fixed +
                                  " cannot change on --resume (the run keeps its options)");
@@ -154,6 +157,17 @@ int run_train(const std::vector<std::string>& args) {
         o.no_sdf_condition = opt.has("no-sdf-condition");
         o.no_surface_loss = opt.has("no-surface-loss");
         o.solid_textures = !opt.has("no-textures");
+        if (opt.has("curriculum")) {
+            const std::string c = opt.get("curriculum");
+            const std::size_t colon = c.find(':');
+            try {
+                o.curriculum_steps = std::stoi(c.substr(0, colon));
+                if (colon != std::string::npos)
+                    o.curriculum_start_deg = std::stod(c.substr(colon + 1));
+            } catch (const std::exception&) {
+                throw UsageError("--curriculum needs K or K:DEG, got '" + c + "'");
+            }
+        }
         o.render_size = static_cast<int>(opt.get_int("render-size", o.render_size));
         try {
             o.validate();

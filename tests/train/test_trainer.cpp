@@ -8,6 +8,7 @@
 #include "runtime/error.hpp"
 #include "tests/model/tiny_config.hpp"
 #include "tests/support/test_context.hpp"
+#include "train/batch_source.hpp"
 #include "train/stop_signal.hpp"
 #include "train/trainer.hpp"
 #include "train/validation.hpp"
@@ -217,6 +218,50 @@ TEST(Validation, GroundTruthRaysScorePerfectly) {
     EXPECT_DOUBLE_EQ(right.translation_accuracy(), 1.0);
     const gcray::eval::PartialScores wrong = gcray::train::score_rays(other.rays, a, ex, S);
     EXPECT_LT(wrong.rotation_accuracy(), 0.5);
+}
+
+} // namespace
+
+namespace {
+
+// The curriculum's subsets stay within the limit of their first view while enough views are
+// that close, and the limit grows to 180 degrees at curriculum_steps.
+TEST(Curriculum, ViewsStayWithinTheLimit) {
+    gcray::data::SceneSourceOptions so;
+    so.render_size = 64;
+    so.near_samples = 4;
+    gcray::data::SceneSource source(gcray::test::context(), so);
+    const gcray::data::TrainingScene s = source.generate(31, 8);
+    auto angle = [&](int a, int b) {
+        const Eigen::Vector3d ca = s.cameras[static_cast<std::size_t>(a)].centre().normalized();
+        const Eigen::Vector3d cb = s.cameras[static_cast<std::size_t>(b)].centre().normalized();
+        return std::acos(std::clamp(ca.dot(cb), -1.0, 1.0)) * 180.0 / M_PI;
+    };
+    gcray::scenes::SplitMix64 rng(5);
+    int checked = 0;
+    for (int trial = 0; trial < 50; ++trial) {
+        const std::vector<int> v = gcray::train::views_within(s, 3, 90.0, rng);
+        ASSERT_EQ(v.size(), 3u);
+        EXPECT_NE(v[1], v[0]);
+        EXPECT_NE(v[2], v[1]);
+        int close = 0;
+        for (int w = 0; w < 8; ++w)
+            close += (w != v[0] && angle(v[0], w) <= 90.0) ? 1 : 0;
+        if (close >= 2) {
+            EXPECT_LE(angle(v[0], v[1]), 90.0);
+            EXPECT_LE(angle(v[0], v[2]), 90.0);
+            ++checked;
+        }
+    }
+    EXPECT_GT(checked, 10);
+    gcray::train::TrainOptions o;
+    o.curriculum_steps = 100;
+    o.curriculum_start_deg = 30;
+    EXPECT_DOUBLE_EQ(gcray::train::view_spread_limit_deg(o, 0), 30.0);
+    EXPECT_DOUBLE_EQ(gcray::train::view_spread_limit_deg(o, 50), 105.0);
+    EXPECT_DOUBLE_EQ(gcray::train::view_spread_limit_deg(o, 500), 180.0);
+    o.curriculum_steps = 0;
+    EXPECT_DOUBLE_EQ(gcray::train::view_spread_limit_deg(o, 0), 180.0);
 }
 
 } // namespace
