@@ -13,7 +13,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$root/scripts/env.sh"
 arm="${1:?usage: training-study.sh ARM|all [HOURS]}"
-hours="${2:-0.33}"
+hours="${2:-0.5}"
 if [[ "$arm" == all ]]; then
   for a in base stem16 curric eps lr1e-3 notex wide; do "$0" "$a" "$hours"; done
   exit 0
