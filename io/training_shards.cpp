@@ -275,18 +275,17 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
     if (have < options.scenes)
         write_file_atomic(manifest_path.string(), manifest.dump(2) + "\n");
     // A smaller request is a prefix of what is there: load_training_data(folder, scenes).
-    const int shards_needed = shards;
 
     data::SceneSource source(ctx, options.source);
     const auto start = std::chrono::steady_clock::now();
     int rendered = 0;
-    for (int k = 0; k < shards_needed; ++k) {
+    for (int k = 0; k < shards; ++k) {
         const fs::path path = folder / shard_name(k);
         if (k % options.workers != options.worker)
             continue; // another worker's
         if (fs::exists(path)) {
             if (options.progress)
-                options.progress(k + 1, shards_needed, 0.0);
+                options.progress(k + 1, shards, 0.0);
             continue; // written atomically, so a present shard is complete
         }
         const int first = k * options.shard_size;
@@ -300,7 +299,7 @@ void prepare_training_data(Context& ctx, const fs::path& folder, const PrepareOp
         if (options.progress) {
             const double s =
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-            options.progress(k + 1, shards_needed, s > 0 ? rendered / s : 0.0);
+            options.progress(k + 1, shards, s > 0 ? rendered / s : 0.0);
         }
     }
 }

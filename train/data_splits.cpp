@@ -10,10 +10,14 @@ namespace gcray::train {
 
 namespace {
 
+std::filesystem::path split_folder(const TrainOptions& o, const std::string& split) {
+    return std::filesystem::path(o.data_dir) / split;
+}
+
 io::PrepareOptions prepare_options(const TrainOptions& o, const net::ModelConfig& c,
                                    const std::string& split, std::ostream& out) {
     if (split != "train" && split != "val")
-        throw InvalidArgument("load_split: the split must be \"train\" or \"val\"");
+        throw InvalidArgument("data split: the split must be \"train\" or \"val\"");
     io::PrepareOptions p;
     p.split = split;
     p.first_seed = split == "train" ? 0 : o.val_first_seed;
@@ -24,7 +28,7 @@ io::PrepareOptions prepare_options(const TrainOptions& o, const net::ModelConfig
     p.source.patch = c.patch;
     p.source.render_size = o.render_size;
     p.source.solid_textures = o.solid_textures;
-    const std::filesystem::path folder = std::filesystem::path(o.data_dir) / split;
+    const std::filesystem::path folder = split_folder(o, split);
     p.progress = [&out, folder](int done, int total, double rate) {
         if (rate > 0)
             out << "data: " << folder.string() << ": shard " << done << "/" << total << " (" << rate
@@ -32,10 +36,6 @@ io::PrepareOptions prepare_options(const TrainOptions& o, const net::ModelConfig
                 << std::flush;
     };
     return p;
-}
-
-std::filesystem::path split_folder(const TrainOptions& o, const std::string& split) {
-    return std::filesystem::path(o.data_dir) / split;
 }
 
 } // namespace

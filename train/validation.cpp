@@ -185,7 +185,9 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
         for (const data::TrainingScene& scene : scenes) {
             const std::vector<int> views = validation_views(scene, n);
             scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
-            data::ExampleOptions eo = options.examples;
+            data::ExampleOptions eo; // only the cameras are used: the fewest samples
+            eo.sdf_near = eo.eik_near = 1;
+            eo.sdf_uniform = eo.eik_uniform = 0;
             const data::Example ex = data::make_example(scene, views, eo, rng);
             eval::EvalScene es;
             es.cameras = ex.cameras; // only sizes and K are read

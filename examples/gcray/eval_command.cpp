@@ -8,6 +8,7 @@
 #include "io/dataset.hpp"
 #include "io/eval_report.hpp"
 #include "io/model_views.hpp"
+#include "io/train_checkpoint.hpp"
 #include "model/eval/evaluation.hpp"
 #include "model/eval/pose_sources.hpp"
 #include "model/infer/model_pose_source.hpp"
@@ -41,8 +42,9 @@ const char* kHelp =
     "                             distance 1); gt-noise:R,T sets the two apart (default 0)\n"
     "  --method colmap            COLMAP (CPU SIFT, exhaustive matching, mapper) on the subset\n"
     "  --method floor             every camera at the training rig's mean relative pose\n"
-    "  --method gcray:WEIGHTS     the trained model (weights.safetensors of a run, or one of its\n"
-    "                             checkpoints): images cropped around their masks, the sampler\n"
+    "  --method gcray:WEIGHTS     the trained model (weights.safetensors of a run, or the EMA of\n"
+    "                             one of its checkpoints): images cropped around their masks, the "
+    "sampler\n"
     "                             (all T DDPM steps, or --ddim-steps K), rays -> cameras\n"
     "  --ddim-steps K             gcray's sampler: K deterministic DDIM steps (default 0 = DDPM)\n"
     "  --device SEL               OpenCL device of the gcray method\n"
@@ -113,7 +115,11 @@ class GcrayMethod : public eval::PoseSource {
   public:
     GcrayMethod(const std::string& weights, const std::string& device, int ddim_steps)
         : ctx_(device), net_(ctx_, io::checkpoint_config(weights), net::Limits{1, 1, 1}) {
-        io::load_weights(ctx_, net_, weights);
+        // A training checkpoint is scored by its EMA weights, the ones validation and shipping use.
+        const auto meta = io::read_safetensors(weights).metadata();
+        const auto format = meta.find("format");
+        const bool training = format != meta.end() && format->second == io::kTrainCheckpointFormat;
+        io::load_weights(ctx_, net_, weights, training ? "ema." : "");
         data::CropSettings crop;
         crop.out_size = net_.config().image_size;
         infer::ModelPoseSourceOptions o;

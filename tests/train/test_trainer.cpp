@@ -197,14 +197,18 @@ TEST_F(TrainerTest, ResumeRefusesDamagedAndForeignCheckpoints) {
 
 namespace {
 
-// The validation's scoring path on ground-truth rays scores every camera right, and on rays of
-// the wrong scene far worse: a check that the metrics can fail.
-TEST(Validation, GroundTruthRaysScorePerfectly) {
+// A scene of 8 views, rendered small, with a few SDF samples.
+gcray::data::TrainingScene eight_view_scene(std::uint64_t seed) {
     gcray::data::SceneSourceOptions so;
     so.render_size = 96;
     so.near_samples = 8;
-    gcray::data::SceneSource source(gcray::test::context(), so);
-    const gcray::data::TrainingScene a = source.generate(21, 8), b = source.generate(22, 8);
+    return gcray::data::SceneSource(gcray::test::context(), so).generate(seed, 8);
+}
+
+// The validation's scoring path on ground-truth rays scores every camera right, and on rays of
+// the wrong scene far worse: a check that the metrics can fail.
+TEST(Validation, GroundTruthRaysScorePerfectly) {
+    const gcray::data::TrainingScene a = eight_view_scene(21), b = eight_view_scene(22);
     gcray::data::ExampleOptions eo;
     eo.sdf_near = eo.eik_near = 4;
     gcray::scenes::SplitMix64 rng(3);
@@ -227,11 +231,7 @@ namespace {
 // The curriculum's subsets stay within the limit of their first view while enough views are
 // that close, and the limit grows to 180 degrees at curriculum_steps.
 TEST(Curriculum, ViewsStayWithinTheLimit) {
-    gcray::data::SceneSourceOptions so;
-    so.render_size = 64;
-    so.near_samples = 4;
-    gcray::data::SceneSource source(gcray::test::context(), so);
-    const gcray::data::TrainingScene s = source.generate(31, 8);
+    const gcray::data::TrainingScene s = eight_view_scene(31);
     auto angle = [&](int a, int b) {
         const Eigen::Vector3d ca = s.cameras[static_cast<std::size_t>(a)].centre().normalized();
         const Eigen::Vector3d cb = s.cameras[static_cast<std::size_t>(b)].centre().normalized();
