@@ -9,3 +9,5 @@ foreach(lib gcray_model gcray_io gcray_train)
   endif()
 endforeach()
 install(TARGETS gcray RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `gcray reconstruct` finds the shipped model of the tree it was built from unless told otherwise.
+target_compile_definitions(gcray PRIVATE GCRAY_DEFAULT_WEIGHTS="${PROJECT_SOURCE_DIR}/weights")

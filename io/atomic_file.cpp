@@ -105,3 +105,46 @@ void sync_folder(const std::string& dir) {
 }
 
 } // namespace gcray::io
+
+namespace gcray::io {
+
+void write_folder_atomic(const fs::path& folder, bool overwrite,
+                         const std::function<void(const fs::path& temp)>& write) {
+    const bool exists = fs::exists(folder);
+    if (exists && !overwrite)
+        throw InvalidArgument(folder.string() + ": already exists (not overwritten)");
+    const fs::path temp = temporary_sibling(folder);
+    try {
+        std::error_code ec;
+        fs::create_directories(temp, ec);
+        if (ec)
+            throw InvalidArgument(temp.string() + ": cannot create folder: " + ec.message());
+        write(temp);
+        if (exists) {
+            // Move the old folder aside first: rename cannot replace a non-empty folder.
+            const fs::path old = temporary_sibling(folder.string() + ".old");
+            fs::rename(folder, old, ec);
+            if (ec)
+                throw InvalidArgument(folder.string() + ": cannot replace: " + ec.message());
+            fs::rename(temp, folder, ec);
+            if (ec) {
+                std::error_code back;
+                fs::rename(old, folder, back);
+                throw InvalidArgument(folder.string() +
+                                      ": cannot move into place: " + ec.message());
+            }
+            fs::remove_all(old, ec);
+        } else {
+            fs::rename(temp, folder, ec);
+            if (ec)
+                throw InvalidArgument(folder.string() +
+                                      ": cannot move into place: " + ec.message());
+        }
+    } catch (...) {
+        std::error_code ec;
+        fs::remove_all(temp, ec);
+        throw;
+    }
+}
+
+} // namespace gcray::io

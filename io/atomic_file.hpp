@@ -3,6 +3,8 @@
 // leaves a half-written file under the final name (DESIGN.md section 11).
 #pragma once
 
+#include <filesystem>
+#include <functional>
 #include <string>
 
 namespace gcray::io {
@@ -20,5 +22,13 @@ void write_file_atomic(const std::string& path, const std::string& bytes);
 // power cut, for files a run must find again (training checkpoints). Throws InvalidArgument naming
 // the folder; a file system that cannot sync folders (EINVAL) is not an error.
 void sync_folder(const std::string& dir);
+
+// Fills a folder all or nothing: `write` is given a new temporary sibling of `folder` to fill, and
+// once it returns the sibling is renamed to `folder` (an existing `folder` is moved aside first and
+// removed after, when `overwrite`; otherwise it is an error). If `write` throws, the temporary
+// folder is removed and the exception passed on, so nothing is left under the final name and an
+// old folder is kept. Throws InvalidArgument naming the folder when it cannot be put in place.
+void write_folder_atomic(const std::filesystem::path& folder, bool overwrite,
+                         const std::function<void(const std::filesystem::path& temp)>& write);
 
 } // namespace gcray::io

@@ -119,4 +119,11 @@ void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path,
     write_checkpoint_tensors(ctx, net.store(), net.store().params_flat(), tensors);
 }
 
+void load_trained_weights(Context& ctx, net::GCRayNet& net, const std::string& path) {
+    const auto meta = read_safetensors(path).metadata();
+    const auto format = meta.find("format");
+    const bool training = format != meta.end() && format->second == kTrainCheckpointFormat;
+    load_weights(ctx, net, path, training ? "ema." : "");
+}
+
 } // namespace gcray::io

@@ -42,5 +42,8 @@ net::ModelConfig checkpoint_config(const std::string& path);
 // prefix "ema." loads its EMA weights instead. Errors name the file and the tensor.
 void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path,
                   const std::string& prefix = "");
+// The weights a trained model is used with: a weights file as it is, a training checkpoint by its
+// EMA weights (what validation scores and shipping keeps).
+void load_trained_weights(Context& ctx, net::GCRayNet& net, const std::string& path);
 
 } // namespace gcray::io

@@ -156,11 +156,6 @@ std::string mask_name(const std::string& image) {
     return "masks/" + fs::path(image).filename().string();
 }
 
-std::string unique_suffix() {
-    std::random_device rd;
-    return std::to_string(::getpid()) + "-" + std::to_string(rd());
-}
-
 } // namespace
 
 std::string image_name(int view) {
@@ -240,40 +235,10 @@ void write_scene_files(const fs::path& folder, const Scene& scene) {
 }
 
 void write_scene(const fs::path& folder, const Scene& scene, bool overwrite) {
-    const bool exists = fs::exists(folder);
-    if (exists && !overwrite)
+    if (fs::exists(folder) && !overwrite)
         throw InvalidArgument(folder.string() + ": scene folder already exists (not overwritten)");
-    const fs::path parent = folder.has_parent_path() ? folder.parent_path() : fs::path(".");
-    const std::string name = folder.filename().string();
-    const fs::path temp = parent / ("." + name + ".tmp-" + unique_suffix());
-    try {
-        write_scene_files(temp, scene);
-        std::error_code ec;
-        if (exists) {
-            // Move the old scene aside first: rename cannot replace a non-empty folder.
-            const fs::path old = parent / ("." + name + ".old-" + unique_suffix());
-            fs::rename(folder, old, ec);
-            if (ec)
-                throw InvalidArgument(folder.string() + ": cannot replace: " + ec.message());
-            fs::rename(temp, folder, ec);
-            if (ec) {
-                std::error_code back;
-                fs::rename(old, folder, back);
-                throw InvalidArgument(folder.string() +
-                                      ": cannot move into place: " + ec.message());
-            }
-            fs::remove_all(old, ec);
-        } else {
-            fs::rename(temp, folder, ec);
-            if (ec)
-                throw InvalidArgument(folder.string() +
-                                      ": cannot move into place: " + ec.message());
-        }
-    } catch (...) {
-        std::error_code ec;
-        fs::remove_all(temp, ec);
-        throw;
-    }
+    write_folder_atomic(folder, overwrite,
+                        [&](const fs::path& temp) { write_scene_files(temp, scene); });
 }
 
 LoadedScene load_scene(const fs::path& folder, const LoadOptions& options) {

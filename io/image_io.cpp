@@ -33,17 +33,16 @@ std::vector<float> to_unit_float(const Image& image) {
 
 namespace {
 
-// Decodes the file as stored (IMREAD_UNCHANGED keeps channel count and depth, so they can be
-// checked rather than silently converted) and checks the parts common to colour and mask reads.
-cv::Mat decode(const std::string& path) {
-    const std::string bytes = read_file_bytes(path);
+// Decodes a file's bytes with the given cv::imdecode flags, with messages that tell a missing,
+// an empty and a corrupt file apart.
+cv::Mat decode_bytes(const std::string& path, const std::string& bytes, int flags) {
     if (bytes.empty())
         throw InvalidArgument(path + ": empty file (0 bytes), not an image");
     const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1,
                          const_cast<char*>(bytes.data()));
     cv::Mat mat;
     try {
-        mat = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
+        mat = cv::imdecode(buffer, flags);
     } catch (const cv::Exception& e) {
         throw InvalidArgument(path + ": corrupt or unsupported image: " + e.what());
     }
@@ -51,6 +50,13 @@ cv::Mat decode(const std::string& path) {
         throw InvalidArgument(path + ": corrupt or unsupported image (not a decodable PNG/JPEG)");
     if (mat.rows <= 0 || mat.cols <= 0)
         throw InvalidArgument(path + ": image has zero size");
+    return mat;
+}
+
+// Decodes the file as stored (IMREAD_UNCHANGED keeps channel count and depth, so they can be
+// checked rather than silently converted) and checks the parts common to colour and mask reads.
+cv::Mat decode(const std::string& path) {
+    cv::Mat mat = decode_bytes(path, read_file_bytes(path), cv::IMREAD_UNCHANGED);
     if (mat.depth() != CV_8U)
         throw InvalidArgument(path + ": not an 8-bit image (only 8 bits per channel are read)");
     return mat;
@@ -98,6 +104,53 @@ Image read_mask(const std::string& path) {
         throw InvalidArgument(path + ": mask has " + std::to_string(mat.channels()) +
                               " channels, expected a single-channel image");
     return from_mat(mat);
+}
+
+Photo read_photo(const std::string& path) {
+    const std::string bytes = read_file_bytes(path);
+    // As stored first, to see the depth and whether there is an alpha channel.
+    const cv::Mat stored = decode_bytes(path, bytes, cv::IMREAD_UNCHANGED);
+    if (stored.depth() != CV_8U && stored.depth() != CV_16U)
+        throw InvalidArgument(path + ": not an 8- or 16-bit image");
+    Photo photo;
+    std::vector<std::string> notes;
+    if (stored.depth() == CV_16U)
+        notes.push_back("16-bit scaled to 8 bits");
+    cv::Mat colour, alpha;
+    if (stored.channels() == 4 || stored.channels() == 2) {
+        // Files with alpha are PNGs, which carry no EXIF orientation for OpenCV to apply.
+        std::vector<cv::Mat> planes;
+        cv::split(stored, planes);
+        alpha = planes.back();
+        planes.pop_back();
+        if (planes.size() == 1) {
+            notes.push_back("grey replicated to RGB");
+            cv::cvtColor(planes[0], colour, cv::COLOR_GRAY2RGB);
+        } else {
+            cv::Mat bgr;
+            cv::merge(planes, bgr);
+            cv::cvtColor(bgr, colour, cv::COLOR_BGR2RGB);
+        }
+    } else {
+        if (stored.channels() == 1)
+            notes.push_back("grey replicated to RGB");
+        // IMREAD_COLOR applies the EXIF orientation; ANYDEPTH keeps 16 bits for the scaling below.
+        const cv::Mat oriented = decode_bytes(path, bytes, cv::IMREAD_COLOR | cv::IMREAD_ANYDEPTH);
+        cv::cvtColor(oriented, colour, cv::COLOR_BGR2RGB);
+    }
+    const auto to_8_bit = [](const cv::Mat& m) {
+        if (m.depth() == CV_8U)
+            return m;
+        cv::Mat out;
+        m.convertTo(out, CV_8U, 1.0 / 257.0);
+        return out;
+    };
+    photo.rgb = from_mat(to_8_bit(colour));
+    if (!alpha.empty())
+        photo.alpha = from_mat(to_8_bit(alpha));
+    for (const std::string& n : notes)
+        photo.conversion += (photo.conversion.empty() ? "" : ", ") + n;
+    return photo;
 }
 
 void write_png(const std::string& path, const Image& image) {

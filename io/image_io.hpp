@@ -45,6 +45,22 @@ Image read_rgb(const std::string& path);
 // with more than one channel.
 Image read_mask(const std::string& path);
 
+// A photo as `gcray reconstruct` takes it: any 8- or 16-bit PNG/JPEG, as a viewer shows it.
+struct Photo {
+    Image rgb;   // 3 channels (R, G, B)
+    Image alpha; // 1 channel when the file has an alpha channel; empty (width 0) otherwise
+    // How the stored pixels were converted, for the user's report ("16-bit scaled to 8 bits",
+    // "grey replicated to RGB"); empty when they are used as stored.
+    std::string conversion;
+};
+
+// Reads a photo: grey images are replicated to RGB, 16-bit ones scaled to 8 bits (v / 257), an
+// alpha channel is kept apart, and a JPEG's EXIF orientation is applied (so the pixel grid, and
+// the intrinsics gcray reports, are those of the upright image a viewer shows). Throws
+// InvalidArgument naming the file when it is missing, empty, not a decodable image, or not 8- or
+// 16-bit.
+Photo read_photo(const std::string& path);
+
 // Writes a 1- or 3-channel image as PNG (lossless) to `path`, which must end in ".png".
 // Atomic: a failed write leaves no file (and an existing file unchanged). Throws InvalidArgument
 // naming the file for an inconsistent image, a wrong extension, or a failed write.

@@ -163,6 +163,11 @@ if(TARGET gcray)
   add_test(NAME cli.eval_command COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/eval_command.sh
                                           $<TARGET_FILE:gcray>)
   set_tests_properties(cli.eval_command PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 120)
+  add_test(NAME cli.reconstruct_command
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/reconstruct_command.sh
+                   $<TARGET_FILE:gcray> ${PROJECT_SOURCE_DIR}/configs/tiny.toml)
+  set_tests_properties(cli.reconstruct_command PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}"
+                                                          TIMEOUT 300)
   add_test(NAME cli.selfcheck COMMAND gcray selfcheck --profile
                                       ${CMAKE_CURRENT_BINARY_DIR}/selfcheck-trace.json)
   set_tests_properties(cli.selfcheck PROPERTIES ENVIRONMENT "${GCRAY_TEST_ENV}" TIMEOUT 300)

@@ -41,11 +41,16 @@ ValRecord val_from(const json& j) {
         v.rotation = e.at("rotation_acc_15").get<double>();
         v.translation = e.at("translation_acc_0.1").get<double>();
         v.centre = e.at("centre_acc_0.1").get<double>();
+        v.rotation_30 = e.value("rotation_acc_30", -1.0);
+        v.rotation_median_deg = e.value("rotation_median_deg", -1.0);
         v.subsets = e.at("subsets").get<int>();
         r.per_n.push_back(v);
     }
     r.loss_diff = j.value("loss_diff", -1.0);
     r.loss_sdf = j.value("loss_sdf", -1.0);
+    if (j.contains("loss_diff_t"))
+        for (const auto& [t, v] : j.at("loss_diff_t").items())
+            r.loss_diff_t.push_back({std::stoi(t), v.get<double>()});
     r.sdf_l1 = j.value("sdf_l1", -1.0);
     r.f_score_05 = j.value("f_score_0.05", -1.0);
     r.f_score_01 = j.value("f_score_0.01", -1.0);
@@ -75,12 +80,18 @@ std::string to_json_line(const TrainRecord& r) {
 
 std::string to_json_line(const ValRecord& r) {
     json views = json::array();
-    for (const ValAtN& v : r.per_n)
-        views.push_back({{"n", v.n},
-                         {"rotation_acc_15", v.rotation},
-                         {"translation_acc_0.1", v.translation},
-                         {"centre_acc_0.1", v.centre},
-                         {"subsets", v.subsets}});
+    for (const ValAtN& v : r.per_n) {
+        json e = {{"n", v.n},
+                  {"rotation_acc_15", v.rotation},
+                  {"translation_acc_0.1", v.translation},
+                  {"centre_acc_0.1", v.centre},
+                  {"subsets", v.subsets}};
+        if (v.rotation_30 >= 0) {
+            e["rotation_acc_30"] = v.rotation_30;
+            e["rotation_median_deg"] = v.rotation_median_deg;
+        }
+        views.push_back(std::move(e));
+    }
     json j = {{"type", "val"},
               {"step", r.step},
               {"time_s", r.time_s},
@@ -89,6 +100,12 @@ std::string to_json_line(const ValRecord& r) {
     if (r.loss_diff >= 0) {
         j["loss_diff"] = r.loss_diff;
         j["loss_sdf"] = r.loss_sdf;
+        if (!r.loss_diff_t.empty()) {
+            json per_t = json::object();
+            for (const auto& [t, v] : r.loss_diff_t)
+                per_t[std::to_string(t)] = v;
+            j["loss_diff_t"] = per_t;
+        }
     }
     if (r.sdf_l1 >= 0)
         j["sdf_l1"] = r.sdf_l1;

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace gcray::train {
@@ -27,6 +28,8 @@ struct TrainRecord {
 struct ValAtN {
     int n = 0;
     double rotation = 0, translation = 0, centre = 0; // accuracies @15 deg, @0.1, @0.1 aligned
+    double rotation_30 = -1;         // accuracy @30 deg (-1: not measured, older logs)
+    double rotation_median_deg = -1; // median relative-rotation error over all pairs
     int subsets = 0;
 };
 
@@ -34,8 +37,9 @@ struct ValRecord {
     std::int64_t step = 0;
     double time_s = 0;
     std::vector<ValAtN> per_n;
-    double loss_diff = -1;  // held-out L_diff at t = 10, 50, 90 (fixed noise), middle N
-    double loss_sdf = -1;   // held-out L_sdf at the same examples' samples
+    double loss_diff = -1; // held-out L_diff at t = 10, 50, 90 (fixed noise), middle N
+    std::vector<std::pair<int, double>> loss_diff_t; // the same per timestep (t, L_diff)
+    double loss_sdf = -1;                            // held-out L_sdf at the same examples' samples
     double sdf_l1 = -1;     // mean |F - s_gt| over the 64^3 lattice (normalised frame)
     double f_score_05 = -1; // mean F-score@0.05 of the 64^3 meshes (-1: not measured)
     double f_score_01 = -1;

@@ -177,9 +177,10 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         log.add(r);
         std::string line = "val step " + std::to_string(step) + ":";
         for (const ValAtN& v : r.per_n) {
-            char buf[96];
-            std::snprintf(buf, sizeof buf, " N=%d rot@15 %.3f trans@0.1 %.3f", v.n, v.rotation,
-                          v.translation);
+            char buf[128];
+            std::snprintf(buf, sizeof buf,
+                          " N=%d rot@15 %.3f @30 %.3f (median %.0f deg) trans@0.1 %.3f", v.n,
+                          v.rotation, v.rotation_30, v.rotation_median_deg, v.translation);
             line += buf;
         }
         if (r.loss_diff >= 0) {

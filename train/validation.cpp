@@ -14,9 +14,12 @@
 #include "train/data_splits.hpp"
 #include "train/stop_signal.hpp"
 
+#include <algorithm>
 #include <iostream>
+#include <iterator>
 #include <memory>
 #include <optional>
+#include <vector>
 
 namespace gcray::train {
 
@@ -38,6 +41,25 @@ std::vector<Eigen::Vector2d> principal_points(const data::TrainingScene& scene,
     }
     return out;
 }
+
+// Pair rotation errors of one N over its subsets, for the accuracy at 30 degrees and the median.
+struct RotationTally {
+    std::vector<double> errors;
+    void add(const eval::PartialScores& p) {
+        errors.insert(errors.end(), p.rotation_errors_deg.begin(), p.rotation_errors_deg.end());
+    }
+    void fill(ValAtN& v) {
+        if (errors.empty())
+            return;
+        std::size_t under = 0;
+        for (const double e : errors)
+            under += e < 30.0 ? 1 : 0;
+        v.rotation_30 = static_cast<double>(under) / static_cast<double>(errors.size());
+        const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
+        std::nth_element(errors.begin(), mid, errors.end());
+        v.rotation_median_deg = *mid;
+    }
+};
 
 } // namespace
 
@@ -71,12 +93,14 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
     infer::SdfGridEvaluator grid(ctx, options.val_grid, c.triplane.bound);
     double sdf_l1 = 0, f05 = 0, f01 = 0, chamfer = 0;
     double loss_diff = 0, loss_sdf = 0, loss_weight = 0;
+    std::vector<double> loss_diff_t(std::size(kLossTimesteps), 0.0);
     int surfaces = 0;
     for (const int n : options.val_views) {
         if (n > c.max_views || scenes.empty() || n > scenes.front().views)
             continue; // the network takes no more views, or the scenes have fewer
         int subsets = 0;
         double rot = 0, trans = 0, centre = 0;
+        RotationTally tally;
         for (std::size_t first = 0; first < scenes.size();
              first += static_cast<std::size_t>(max_b)) {
             if (stop_requested())
@@ -93,6 +117,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
             // early in a run (and the one that shows over- or under-fitting).
             if (n == surface_n) {
                 std::vector<float> noise(count * static_cast<std::size_t>(n * L) * 7);
+                std::size_t t_index = 0;
                 for (const int t_fixed : kLossTimesteps) {
                     diffusion::NormalRng normal(
                         scenes::derive_seed(first, 0x4c4f5353ull + t_fixed));
@@ -105,6 +130,8 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                     std::vector<float> l(net::kLossCount);
                     ctx.read(net.losses(), l.data(), l.size() * sizeof(float));
                     loss_diff += l[net::kLossDiff] * static_cast<double>(count);
+                    loss_diff_t[t_index] += l[net::kLossDiff] * static_cast<double>(count);
+                    ++t_index;
                     loss_sdf += l[net::kLossSdf] * static_cast<double>(count);
                     loss_weight += static_cast<double>(count);
                 }
@@ -146,6 +173,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                                              rays.begin() +
                                                  static_cast<std::ptrdiff_t>((k + 1) * stride));
                 const eval::PartialScores p = score_rays(one, scenes[first + k], ex, S);
+                tally.add(p);
                 rot += p.rotation_accuracy();
                 trans += p.translation_accuracy();
                 centre += p.centre_accuracy();
@@ -158,11 +186,17 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
         v.rotation = subsets ? rot / subsets : 0;
         v.translation = subsets ? trans / subsets : 0;
         v.centre = subsets ? centre / subsets : 0;
+        tally.fill(v);
         record.per_n.push_back(v);
     }
     if (loss_weight > 0) {
         record.loss_diff = loss_diff / loss_weight;
         record.loss_sdf = loss_sdf / loss_weight;
+        // Each timestep's share of the weight is a third of the total.
+        for (std::size_t i = 0; i < loss_diff_t.size(); ++i)
+            record.loss_diff_t.push_back(
+                {kLossTimesteps[i],
+                 loss_diff_t[i] * static_cast<double>(loss_diff_t.size()) / loss_weight});
     }
     if (surfaces > 0) {
         record.sdf_l1 = sdf_l1 / surfaces;
@@ -182,6 +216,7 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
             continue;
         ValAtN v;
         v.n = n;
+        RotationTally tally;
         for (const data::TrainingScene& scene : scenes) {
             const std::vector<int> views = validation_views(scene, n);
             scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
@@ -197,11 +232,13 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
             const eval::Prediction p = floor.predict(es, order, 0);
             const eval::PartialScores sc = eval::score_with_failures(
                 p.cameras, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+            tally.add(sc);
             v.rotation += sc.rotation_accuracy();
             v.translation += sc.translation_accuracy();
             v.centre += sc.centre_accuracy();
             ++v.subsets;
         }
+        tally.fill(v);
         v.rotation /= v.subsets;
         v.translation /= v.subsets;
         v.centre /= v.subsets;
@@ -227,7 +264,8 @@ ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
     std::cerr << "val: " << held->data.scenes.size() << " held-out scenes; floor (training rig's "
               << "mean relative pose):";
     for (const ValAtN& v : floor.per_n)
-        std::cerr << " N=" << v.n << " rot@15 " << v.rotation << " trans@0.1 " << v.translation;
+        std::cerr << " N=" << v.n << " rot@15 " << v.rotation << " rot@30 " << v.rotation_30
+                  << " median " << v.rotation_median_deg << " deg trans@0.1 " << v.translation;
     std::cerr << "\n";
     return [held, options](Context& c, net::GCRayNet& net) {
         return validate_scenes(c, net, held->data.scenes, held->meshes, options);

@@ -35,5 +35,6 @@ int run_selfcheck(const std::vector<std::string>& args);
 int run_render(const std::vector<std::string>& args);
 int run_eval(const std::vector<std::string>& args);
 int run_train(const std::vector<std::string>& args);
+int run_reconstruct(const std::vector<std::string>& args);
 
 } // namespace gcray::cli

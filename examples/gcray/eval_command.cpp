@@ -8,7 +8,6 @@
 #include "io/dataset.hpp"
 #include "io/eval_report.hpp"
 #include "io/model_views.hpp"
-#include "io/train_checkpoint.hpp"
 #include "model/eval/evaluation.hpp"
 #include "model/eval/pose_sources.hpp"
 #include "model/infer/model_pose_source.hpp"
@@ -115,11 +114,7 @@ class GcrayMethod : public eval::PoseSource {
   public:
     GcrayMethod(const std::string& weights, const std::string& device, int ddim_steps)
         : ctx_(device), net_(ctx_, io::checkpoint_config(weights), net::Limits{1, 1, 1}) {
-        // A training checkpoint is scored by its EMA weights, the ones validation and shipping use.
-        const auto meta = io::read_safetensors(weights).metadata();
-        const auto format = meta.find("format");
-        const bool training = format != meta.end() && format->second == io::kTrainCheckpointFormat;
-        io::load_weights(ctx_, net_, weights, training ? "ema." : "");
+        io::load_trained_weights(ctx_, net_, weights); // a training checkpoint: its EMA
         data::CropSettings crop;
         crop.out_size = net_.config().image_size;
         infer::ModelPoseSourceOptions o;

@@ -16,6 +16,7 @@ void print_usage(std::FILE* to) {
                      "commands:\n"
                      "  devices     list OpenCL platforms and devices\n"
                      "  eval        score pose sources on a dataset (the paper's tables)\n"
+                     "  reconstruct cameras and a mesh from 2-8 unposed photos of an object\n"
                      "  render      render procedural or mesh scenes into a dataset folder\n"
                      "  selfcheck   run every kernel once and compare it with a host reference\n"
                      "  train       train the model on procedural scenes (checkpoints, resume)\n\n"
@@ -42,6 +43,8 @@ int main(int argc, char** argv) {
             return gcray::cli::run_devices(args);
         if (command == "eval")
             return gcray::cli::run_eval(args);
+        if (command == "reconstruct")
+            return gcray::cli::run_reconstruct(args);
         if (command == "render")
             return gcray::cli::run_render(args);
         if (command == "train")

@@ -3,6 +3,9 @@
 // on a terminal), JSON-lines log, curves and checkpoints in the run folder.
 #include "examples/gcray/commands.hpp"
 
+#include "io/atomic_file.hpp"
+#include "io/checkpoint.hpp"
+#include "io/train_checkpoint.hpp"
 #include "model/net/config.hpp"
 #include "runtime/context.hpp"
 #include "runtime/error.hpp"
@@ -11,6 +14,7 @@
 #include "train/validation.hpp"
 
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
 #include <unistd.h>
@@ -21,7 +25,8 @@ namespace {
 
 const char* kHelp =
     "usage: gcray train --config FILE.toml --run DIR [options]\n"
-    "       gcray train --resume DIR [--hours H]\n\n"
+    "       gcray train --resume DIR [--hours H]\n"
+    "       gcray train --validate DIR   (validate a run's last checkpoint; JSON on stdout)\n\n"
     "Trains the network of FILE.toml (configs/default.toml is the shipped one) on procedural\n"
     "scenes pre-rendered once into --data (rendered on the first run, then reused), and writes\n"
     "into DIR: options.json, config.json, log.jsonl (one JSON object per line: \"train\" every\n"
@@ -86,6 +91,31 @@ double get_double(const Options& opt, const std::string& name, double fallback) 
     }
 }
 
+// `--validate DIR`: the run's validation on the EMA weights of its last intact checkpoint, with
+// the run's own options (held-out scenes, views, sampler steps), printed as the log's JSON line.
+int validate_run(const std::string& run_dir, const std::string& device) {
+    const std::string options_path = (std::filesystem::path(run_dir) / "options.json").string();
+    const train::TrainOptions options =
+        train::options_from_json(io::read_file_bytes(options_path), options_path);
+    const auto checkpoint = io::latest_train_checkpoint(run_dir);
+    if (!checkpoint)
+        throw InvalidArgument(run_dir + ": no checkpoint to validate");
+    Context ctx(device);
+    const net::ModelConfig config = io::checkpoint_config(checkpoint->string());
+    net::Limits limits; // as the trainer sizes it: validation computes the losses too
+    limits.batch = options.batch;
+    limits.sdf_points = options.examples.sdf_points();
+    limits.eik_points = options.examples.eik_points();
+    net::GCRayNet net(ctx, config, limits);
+    io::load_trained_weights(ctx, net, checkpoint->string());
+    std::cerr << "validating " << checkpoint->string() << "\n";
+    const train::ValidateFn validate = train::make_validation(ctx, config, options);
+    train::ValRecord r = validate(ctx, net);
+    r.step = io::check_train_checkpoint(io::read_safetensors(checkpoint->string())).step;
+    std::cout << train::to_json_line(r) << "\n";
+    return kExitOk;
+}
+
 } // namespace
 
 int run_train(const std::vector<std::string>& args) {
@@ -113,11 +143,14 @@ int run_train(const std::vector<std::string>& args) {
          "render-size",
          "prepare-worker",
          "curriculum",
+         "validate",
          "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
         return kExitOk;
     }
+    if (opt.has("validate"))
+        return validate_run(opt.get("validate"), opt.get("device"));
     train::TrainerSetup setup;
     setup.resume = opt.has("resume");
     if (setup.resume == opt.has("run") && !(opt.has("prepare-only") && !setup.resume))

@@ -83,16 +83,21 @@ PartialScores score_with_failures(const std::vector<std::optional<geom::Camera>>
             gt.push_back(ground_truth[static_cast<size_t>(i)]);
         }
     s.registered = static_cast<int>(pred.size());
+    s.rotation_errors_deg.assign(static_cast<size_t>(s.rotation_total), 180.0);
     if (s.registered < 2)
         return s; // nothing to compare: every pair and camera misses
 
     const size_t m = pred.size();
     const metrics::RotationAccuracy rot =
         metrics::rotation_accuracy(pred, gt, kRotationThresholdDeg);
+    std::size_t pair = 0;
     for (size_t i = 0; i < m; ++i)
         for (size_t j = 0; j < m; ++j)
-            if (i != j && rot.angle_deg[i * m + j] < kRotationThresholdDeg)
-                ++s.rotation_hits;
+            if (i != j) {
+                s.rotation_errors_deg[pair++] = rot.angle_deg[i * m + j];
+                if (rot.angle_deg[i * m + j] < kRotationThresholdDeg)
+                    ++s.rotation_hits;
+            }
 
     const metrics::TranslationAccuracy tr =
         metrics::translation_accuracy(pred, gt, kTranslationThreshold, std::nullopt, gt_centre);

@@ -36,6 +36,10 @@ struct PartialScores {
     int rotation_hits = 0, rotation_total = 0;
     int translation_hits = 0, translation_total = 0;
     int centre_hits = 0, centre_total = 0;
+    // The angle of every ordered pair i != j in degrees, 180 for a pair with a camera missing
+    // (rotation_total of them): for accuracies at other thresholds and medians, smoother signals
+    // than acc@15 while a model is far from it.
+    std::vector<double> rotation_errors_deg;
     double rotation_accuracy() const;
     double translation_accuracy() const;
     double centre_accuracy() const;

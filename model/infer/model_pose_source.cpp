@@ -19,11 +19,13 @@ Eigen::Vector2d crop_principal_point(const PreparedView& view, int image_size) {
 
 geom::Camera uncrop_camera(const geom::Camera& crop_camera, const CropWindow& box, int source_width,
                            int source_height) {
-    const double s = crop_camera.width / box.side;
-    Eigen::Matrix3d A;
-    A << s, 0.0, -s * box.x0, 0.0, s, -s * box.y0, 0.0, 0.0, 1.0;
+    // A^-1 = [1/s 0 x0; 0 1/s y0; 0 0 1], written out rather than inverted numerically so that
+    // K's last row stays exactly (0, 0, 1) (the camera files require a pinhole K).
+    const double inv_s = box.side / crop_camera.width;
+    Eigen::Matrix3d A_inv;
+    A_inv << inv_s, 0.0, box.x0, 0.0, inv_s, box.y0, 0.0, 0.0, 1.0;
     geom::Camera out = crop_camera;
-    out.K = A.inverse() * crop_camera.K;
+    out.K = A_inv * crop_camera.K;
     out.width = source_width;
     out.height = source_height;
     return out;
@@ -57,7 +59,7 @@ ModelPoseSource::ModelPoseSource(Context& ctx, net::GCRayNet& net, ViewPreparer 
 namespace {
 
 void check_view(const PreparedView& v, std::size_t index, int I) {
-    const std::string what = "ModelPoseSource: prepared view " + std::to_string(index);
+    const std::string what = "prepared view " + std::to_string(index);
     if (v.rgb.size() != static_cast<std::size_t>(I) * I * 3)
         throw InvalidArgument(what + " has " + std::to_string(v.rgb.size()) +
                               " floats, the model takes " + std::to_string(I) + "x" +
@@ -72,6 +74,28 @@ void check_view(const PreparedView& v, std::size_t index, int I) {
 
 } // namespace
 
+std::vector<float> sample_prepared_views(Context& ctx, net::GCRayNet& net,
+                                         const std::vector<PreparedView>& views,
+                                         const diffusion::SamplerOptions& sampler,
+                                         std::vector<float>& images) {
+    const net::ModelConfig& c = net.config();
+    const int N = static_cast<int>(views.size()), I = c.image_size;
+    if (N < 1 || N > c.max_views)
+        throw InvalidArgument(std::to_string(N) + " views; the model takes 1 to " +
+                              std::to_string(c.max_views));
+    // docs/model.md "Inputs of a batch": [B N, I, I, 3] in [-1, 1].
+    const std::size_t per_view = static_cast<std::size_t>(I) * I * 3;
+    images.resize(per_view * views.size());
+    for (std::size_t i = 0; i < views.size(); ++i) {
+        check_view(views[i], i, I);
+        for (std::size_t k = 0; k < per_view; ++k)
+            images[i * per_view + k] = 2.f * views[i].rgb[k] - 1.f;
+    }
+    const net::BatchSize s{1, N, 1, 1};
+    ctx.write(net.inputs(s).images, images);
+    return diffusion::sample_rays(ctx, net, s, sampler);
+}
+
 eval::Prediction ModelPoseSource::predict(const eval::EvalScene& scene,
                                           const std::vector<int>& views, std::uint64_t seed) {
     const auto start = std::chrono::steady_clock::now();
@@ -84,20 +108,9 @@ eval::Prediction ModelPoseSource::predict(const eval::EvalScene& scene,
     if (prepared.size() != views.size())
         throw InvalidArgument("ModelPoseSource: the preparer returned " +
                               std::to_string(prepared.size()) + " views for " + std::to_string(N));
-
-    // docs/model.md "Inputs of a batch": [B N, I, I, 3] in [-1, 1].
-    const std::size_t per_view = static_cast<std::size_t>(I) * I * 3;
-    images_.resize(per_view * prepared.size());
-    for (std::size_t i = 0; i < prepared.size(); ++i) {
-        check_view(prepared[i], i, I);
-        for (std::size_t k = 0; k < per_view; ++k)
-            images_[i * per_view + k] = 2.f * prepared[i].rgb[k] - 1.f;
-    }
-    const net::BatchSize s{1, N, 1, 1};
-    ctx_.write(net_.inputs(s).images, images_);
     diffusion::SamplerOptions sampler = options_.sampler;
     sampler.seed = seed;
-    rays_ = diffusion::sample_rays(ctx_, net_, s, sampler);
+    rays_ = sample_prepared_views(ctx_, net_, prepared, sampler, images_);
 
     const CamerasFromRays got = cameras_from_crop_rays(
         rays_, prepared, geom::patch_grid_size(I, c.patch), I, options_.cameras);

@@ -57,6 +57,17 @@ CamerasFromRays cameras_from_crop_rays(const std::vector<float>& rays,
                                        const std::vector<PreparedView>& views, int S,
                                        int image_size, CameraFromRaysOptions options = {});
 
+// The sampler's rays [N S^2, 7] for N prepared views of one scene (B = 1): each view is checked
+// against the model's image size, uploaded as [N, I, I, 3] in [-1, 1], and diffusion::sample_rays
+// runs; the network's planes then hold that scene (batch size {1, N}, for SdfGridEvaluator).
+// `images` is the caller's scratch for the upload. Throws InvalidArgument for N outside [1, the
+// config's max_views] or a view of the wrong size, without a usable crop box, or with a
+// non-finite pixel.
+std::vector<float> sample_prepared_views(Context& ctx, net::GCRayNet& net,
+                                         const std::vector<PreparedView>& views,
+                                         const diffusion::SamplerOptions& sampler,
+                                         std::vector<float>& images);
+
 struct ModelPoseSourceOptions {
     std::string label = "gcray";
     // kind and steps; the seed is replaced by the evaluation's seed for each subset.

@@ -85,7 +85,8 @@ TEST(CameraFraming, StripsCastTheRaysOfTheFullImage) {
 // The border-touch share of the training rigs (SceneSource's: rig_seed(scene seed)).
 TEST(CameraFraming, FewViewsTouchTheBorder) {
     Renderer renderer(gcray::test::context());
-    const int scenes = 500, views = 8;
+    // 1200 views per size: a share under 5 % is then measured to about +-0.6 % (one sd).
+    const int scenes = 150, views = 8;
     int touching64 = 0, touching256 = 0;
     for (std::uint64_t seed = 0; seed < static_cast<std::uint64_t>(scenes); ++seed) {
         const auto object = gcray::scenes::ProceduralObject::generate(seed);

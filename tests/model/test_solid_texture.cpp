@@ -123,7 +123,7 @@ TEST(ProceduralTexture, SameSeedSameTextureAndObject) {
 
 // 80% Solid, 20% Uniform; no other mode; every kind drawn; the drawn parameters in their ranges.
 TEST(ProceduralTexture, GeneratorGivesEightyPercentSolidTextures) {
-    const int seeds = 400; // generate() costs ~40 ms (the octree bounds)
+    const int seeds = 200; // generate() costs ~40 ms (the octree bounds)
     int solid = 0;
     std::set<int> modes, kinds;
     for (std::uint64_t seed = 0; seed < static_cast<std::uint64_t>(seeds); ++seed) {
@@ -146,8 +146,8 @@ TEST(ProceduralTexture, GeneratorGivesEightyPercentSolidTextures) {
             EXPECT_GE(t.colours[2][c] - t.colours[0][c], 0.5) << "seed " << seed;
     }
     std::printf("%d of %d objects textured\n", solid, seeds);
-    // Binomial(400, 0.8): sd 8, so +-32 is 4 sd.
-    EXPECT_NEAR(solid, 320, 32);
+    // Binomial(200, 0.8): sd 5.7, so +-23 is 4 sd.
+    EXPECT_NEAR(solid, 160, 23);
     EXPECT_EQ(modes, (std::set<int>{static_cast<int>(ColourMode::Uniform),
                                     static_cast<int>(ColourMode::Solid)}));
     EXPECT_EQ(kinds, (std::set<int>{1, 2, 3, 4, 5}));
