@@ -15,6 +15,7 @@
 // (any 30 views of the -10..60 degree band are about that far apart) too few of them survive
 // as inliers to 3-D points for the default 30 and the capture falls apart into partial models.
 #include "bench/support/bench_util.hpp"
+#include "io/cgal_data.hpp"
 #include "io/colmap_runner.hpp"
 #include "io/dataset.hpp"
 #include "io/image_io.hpp"
@@ -66,8 +67,6 @@ const char* const kUsage =
 const std::vector<std::string> kSmallImageMapper = {"--Mapper.abs_pose_min_num_inliers",  "15",
                                                     "--Mapper.abs_pose_min_inlier_ratio", "0.15",
                                                     "--Mapper.init_min_num_inliers",      "50"};
-
-constexpr const char* kCgalArchive = "/usr/share/doc/libcgal-dev/data.tar.gz";
 
 struct Args {
     int objects = 10, views = 30, size = 256, threads = 2;
@@ -267,13 +266,15 @@ int main(int argc, char** argv) {
         // CGAL meshes, normalised to the unit sphere, with gcray render --texture's texture.
         const fs::path meshes = work / "meshes";
         fs::create_directories(meshes);
+        const std::string archive = io::cgal_data_archive().value_or("").string();
         for (std::size_t i = 0; i < args.meshes.size(); ++i) {
             const std::string member = "data/meshes/" + args.meshes[i] + ".off";
-            const std::string cmd = "tar -xzf '" + std::string(kCgalArchive) + "' -C '" +
-                                    meshes.string() + "' '" + member + "' 2>/dev/null";
-            if (std::system(cmd.c_str()) != 0) {
-                std::printf("%-12s cannot extract %s from %s (Debian package libcgal-demo)\n",
-                            args.meshes[i].c_str(), member.c_str(), kCgalArchive);
+            const std::string cmd = "tar -xzf '" + archive + "' -C '" + meshes.string() + "' '" +
+                                    member + "' 2>/dev/null";
+            if (archive.empty() || std::system(cmd.c_str()) != 0) {
+                std::printf("%-12s cannot extract %s from the CGAL data archive '%s' (Debian "
+                            "package libcgal-demo)\n",
+                            args.meshes[i].c_str(), member.c_str(), archive.c_str());
                 continue;
             }
             geom::TriangleMesh mesh = io::read_mesh(meshes / member);

@@ -28,16 +28,37 @@ for p in "${want[@]}"; do
   fi
 done
 
-if [[ ${#missing[@]} -eq 0 ]]; then
-  echo "install-deps: all ${#want[@]} packages present"
-  exit 0
-fi
-
 sudo=""
 if [[ $(id -u) -ne 0 ]]; then
-  command -v sudo >/dev/null || { echo "install-deps: need root or sudo to install: ${missing[*]}" >&2; exit 1; }
   sudo="sudo"
 fi
-echo "install-deps: installing ${missing[*]}"
-$sudo apt-get update -qq
-DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+if [[ ${#missing[@]} -eq 0 ]]; then
+  echo "install-deps: all ${#want[@]} packages present"
+else
+  if [[ -n "$sudo" ]] && ! command -v sudo >/dev/null; then
+    echo "install-deps: need root or sudo to install: ${missing[*]}" >&2
+    exit 1
+  fi
+  echo "install-deps: installing ${missing[*]}"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# The real-mesh test set is libcgal-demo's /usr/share/doc/libcgal-dev/data.tar.gz; images that
+# drop /usr/share/doc at install time (Docker's minimal ones) lose it, so it is unpacked from the
+# package itself into /var/cache/gcray (io/cgal_data.hpp looks there too).
+cgal_doc=/usr/share/doc/libcgal-dev/data.tar.gz
+cgal_cache=/var/cache/gcray/cgal-data.tar.gz
+if [[ "${1:-}" != "--kernels-only" && ! -f "$cgal_doc" && ! -f "$cgal_cache" ]]; then
+  unpack=$(mktemp -d)
+  if (cd "$unpack" && apt-get download libcgal-demo >/dev/null 2>&1) &&
+     dpkg-deb -x "$unpack"/libcgal-demo_*.deb "$unpack/root" &&
+     [[ -f "$unpack/root$cgal_doc" ]]; then
+    $sudo mkdir -p "$(dirname "$cgal_cache")"
+    $sudo cp "$unpack/root$cgal_doc" "$cgal_cache"
+    echo "install-deps: CGAL's mesh data unpacked to $cgal_cache"
+  else
+    echo "install-deps: warning: could not unpack CGAL's mesh data (the real-mesh tests will skip)" >&2
+  fi
+  rm -rf "$unpack"
+fi

@@ -9,9 +9,11 @@
 #include "io/checkpoint.hpp"
 #include "io/reconstruction.hpp"
 #include "io/reconstruction_files.hpp"
+#include "model/eval/evaluation.hpp"
 #include "model/net/config.hpp"
 #include "runtime/error.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -38,7 +40,8 @@ const char* kHelp =
     "usage: gcray reconstruct IMAGE IMAGE [IMAGE ...] --out DIR [--masks DIR] [--weights PATH]\n"
     "                         [--steps K] [--seed S] [--focal F | --intrinsics FILE]\n"
     "                         [--mesh-resolution G] [--background-tolerance T] [--overwrite]\n"
-    "                         [--device SEL] [--profile trace.json] [--json]\n\n"
+    "                         [--truth cameras.json] [--device SEL] [--profile trace.json]\n"
+    "                         [--json]\n\n"
     "Recovers the cameras of 2 to 8 unposed photos of one object and its surface. Each photo is\n"
     "cut to a square around the object's mask (15% margin) and resampled to the model's 64x64;\n"
     "the SDF-conditioned ray diffusion samples every patch's ray, cameras are fitted to the rays\n"
@@ -61,6 +64,8 @@ const char* kHelp =
     "  --mesh-resolution G    the SDF lattice for marching cubes (default 128)\n"
     "  --background-tolerance T  0..255 colour difference of the background rule (default 24)\n"
     "  --overwrite            replace an existing --out folder\n"
+    "  --truth FILE           known cameras (a cameras.json naming the photos' file names):\n"
+    "                         print the pose errors (DESIGN.md section 9's metrics)\n"
     "  --device SEL           OpenCL device (index or name substring)\n"
     "  --profile FILE         a Chrome trace of every kernel (opens in Perfetto)\n"
     "  --json                 print reconstruction.json on stdout\n\n"
@@ -78,7 +83,8 @@ const std::vector<std::string> kValued = {"out",
                                           "device",
                                           "profile",
                                           "mesh-resolution",
-                                          "background-tolerance"};
+                                          "background-tolerance",
+                                          "truth"};
 
 // Photos are the arguments that are neither options nor their values.
 std::vector<std::string> take_positional(std::vector<std::string>& args) {
@@ -152,6 +158,32 @@ double parse_double(const Options& opt, const std::string& name) {
     return x;
 }
 
+// The cameras of `file` for the photos, matched by file name (the known poses of --truth or the
+// known intrinsics of --intrinsics). Throws InvalidArgument naming the file for a photo it lacks
+// or a camera whose size is not the photo's.
+std::vector<geom::Camera> cameras_for_photos(const std::string& file,
+                                             const std::vector<io::PreparedPhoto>& photos) {
+    const io::CameraSet set = io::read_cameras_json(file);
+    std::vector<geom::Camera> out;
+    for (const io::PreparedPhoto& p : photos) {
+        const std::string name = fs::path(p.image).filename().string();
+        const io::ViewCamera* found = nullptr;
+        for (const io::ViewCamera& v : set.views)
+            if (fs::path(v.image).filename().string() == name)
+                found = &v;
+        if (!found)
+            throw InvalidArgument(file + ": no camera for " + name);
+        if (found->camera.width != p.view.source_width ||
+            found->camera.height != p.view.source_height)
+            throw InvalidArgument(
+                file + ": the camera of " + name + " is " + std::to_string(found->camera.width) +
+                "x" + std::to_string(found->camera.height) + ", the photo " +
+                std::to_string(p.view.source_width) + "x" + std::to_string(p.view.source_height));
+        out.push_back(found->camera);
+    }
+    return out;
+}
+
 // Known K per photo: from --focal (principal point at the centre) or --intrinsics FILE.
 std::vector<Eigen::Matrix3d> known_intrinsics(const Options& opt,
                                               const std::vector<io::PreparedPhoto>& photos) {
@@ -168,25 +200,8 @@ std::vector<Eigen::Matrix3d> known_intrinsics(const Options& opt,
             out.push_back(K);
         }
     } else if (opt.has("intrinsics")) {
-        const std::string file = opt.get("intrinsics");
-        const io::CameraSet set = io::read_cameras_json(file);
-        for (const io::PreparedPhoto& p : photos) {
-            const std::string name = fs::path(p.image).filename().string();
-            const io::ViewCamera* found = nullptr;
-            for (const io::ViewCamera& v : set.views)
-                if (fs::path(v.image).filename().string() == name)
-                    found = &v;
-            if (!found)
-                throw InvalidArgument(file + ": no camera for " + name);
-            if (found->camera.width != p.view.source_width ||
-                found->camera.height != p.view.source_height)
-                throw InvalidArgument(file + ": the camera of " + name + " is " +
-                                      std::to_string(found->camera.width) + "x" +
-                                      std::to_string(found->camera.height) + ", the photo " +
-                                      std::to_string(p.view.source_width) + "x" +
-                                      std::to_string(p.view.source_height));
-            out.push_back(found->camera.K);
-        }
+        for (const geom::Camera& c : cameras_for_photos(opt.get("intrinsics"), photos))
+            out.push_back(c.K);
     }
     return out;
 }
@@ -243,7 +258,7 @@ int run_reconstruct(const std::vector<std::string>& raw) {
                                   io::colmap_image_name(image) +
                                   " (the camera files name photos by it)");
 
-    StageProgress progress(6);
+    StageProgress progress(7);
     const auto t0 = std::chrono::steady_clock::now();
     progress.begin("load weights");
     const std::string weights = weights_file(opt.get("weights"));
@@ -264,6 +279,9 @@ int run_reconstruct(const std::vector<std::string>& raw) {
     for (const std::string& image : images)
         inputs.push_back({image, mask_for(opt.get("masks"), image)});
     const std::vector<io::PreparedPhoto> photos = io::prepare_photos(inputs, crop, background);
+    const std::vector<geom::Camera> truth = opt.has("truth")
+                                                ? cameras_for_photos(opt.get("truth"), photos)
+                                                : std::vector<geom::Camera>{};
     io::ReconstructOptions ro;
     ro.intrinsics = known_intrinsics(opt, photos);
     ro.mesh_resolution = static_cast<int>(resolution);
@@ -297,6 +315,7 @@ int run_reconstruct(const std::vector<std::string>& raw) {
         {"intrinsics", opt.has("focal")        ? "focal " + opt.get("focal")
                        : opt.has("intrinsics") ? "from " + opt.get("intrinsics")
                                                : "estimated (focal only)"}};
+    progress.begin("write " + out.string());
     io::write_reconstruction(ctx, out, opt.has("overwrite"), photos, r, record);
     progress.finish();
     if (!profile.empty()) {
@@ -307,6 +326,21 @@ int run_reconstruct(const std::vector<std::string>& raw) {
     int recovered = 0;
     for (const auto& c : r.cameras)
         recovered += c ? 1 : 0;
+    std::string truth_line;
+    if (!truth.empty()) {
+        // The metrics of gcray eval on this one subset (the first photo defines both frames).
+        const eval::PartialScores sc = eval::score_with_failures(r.cameras, truth, std::nullopt);
+        std::vector<double> errors = sc.rotation_errors_deg;
+        const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
+        std::nth_element(errors.begin(), mid, errors.end());
+        char buf[320];
+        std::snprintf(buf, sizeof buf,
+                      "pose errors against %s: rotation acc@15 %.3f (median error %.1f deg), "
+                      "translation acc@0.1 %.3f, aligned centre acc@0.1 %.3f",
+                      opt.get("truth").c_str(), sc.rotation_accuracy(), *mid,
+                      sc.translation_accuracy(), sc.centre_accuracy());
+        truth_line = buf;
+    }
     if (opt.has("json")) {
         std::cout << io::read_file_bytes((out / "reconstruction.json").string());
     } else {
@@ -315,6 +349,8 @@ int run_reconstruct(const std::vector<std::string>& raw) {
             std::fprintf(stderr, "  %zu %s (mask: %s)%s%s\n", i, photos[i].image.c_str(),
                          io::mask_origin_name(photos[i].mask_origin),
                          r.cameras[i] ? "" : ": no camera, ", r.reasons[i].c_str());
+        if (!truth_line.empty())
+            std::fprintf(stderr, "%s\n", truth_line.c_str());
         std::fprintf(stderr, "mesh: %s (%zu faces)\npreview: %s\ntotal %.2f s\n",
                      r.mesh.empty() ? "none (the SDF has no zero level set)"
                                     : (out / "mesh.ply").string().c_str(),

@@ -103,6 +103,13 @@ if command -v colmap >/dev/null && [[ -s "$out/colmap/images.txt" ]]; then
     [[ -s "$tmp/bin_model/images.bin" ]] || { echo "FAIL: colmap wrote no images.bin"; fail=1; }
 fi
 
+# A rendered scene as it is on disk, scored against its own cameras.json (--truth).
+expect 0 "pose errors against .*rotation acc@15" reconstruct "${scene_big}images/000.png" \
+    "${scene_big}images/001.png" "${scene_big}images/002.png" --masks "${scene_big}masks" \
+    --truth "${scene_big}cameras.json" --out "$tmp/truth" "${run[@]}"
+expect 2 "cameras.json: no camera for p0.png" reconstruct "${p[@]}" --masks "$tmp/masks" \
+    --truth "${scene_big}cameras.json" --out "$tmp/o" "${run[@]}"
+
 # Grey, 16-bit and RGBA photos without masks: background rule and alpha, conversions recorded.
 expect 0 "cameras: " reconstruct "$tmp/photos/grey.png" "$tmp/photos/deep.png" \
     "$tmp/photos/alpha.png" --out "$tmp/kinds" "${run[@]}"

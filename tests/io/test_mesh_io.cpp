@@ -2,6 +2,7 @@
 // (quads, a non-convex polygon, STL triangle soup), vertex welding, every kind of bad file
 // giving an error that names it, atomic writes, and a real closed mesh from Debian's
 // libcgal-demo data when it is installed.
+#include "io/cgal_data.hpp"
 #include "io/mesh_io.hpp"
 #include "model/geometry/mesh_distance.hpp"
 #include "model/geometry/mesh_normalize.hpp"
@@ -302,9 +303,11 @@ TEST_F(MeshIo, WriteErrors) {
 }
 
 TEST_F(MeshIo, RealClosedMeshFromCgalData) {
-    const fs::path archive = "/usr/share/doc/libcgal-dev/data.tar.gz";
-    if (!fs::exists(archive))
-        GTEST_SKIP() << archive << " is absent (Debian package libcgal-demo)";
+    const std::optional<fs::path> found = io::cgal_data_archive();
+    if (!found)
+        GTEST_SKIP() << "no CGAL data archive (Debian package libcgal-demo; "
+                        "scripts/install-deps.sh installs it)";
+    const fs::path archive = *found;
     const std::string cmd = "tar -xzf '" + archive.string() + "' -C '" + dir_.string() +
                             "' data/meshes/elephant.off 2>/dev/null";
     if (std::system(cmd.c_str()) != 0)
