@@ -15,11 +15,11 @@ for a in "${GCRAY_CGAL_DATA:-}" /usr/share/doc/libcgal-dev/data.tar.gz /var/cach
   [[ -n "$a" && -f "$a" ]] && { archive="$a"; break; }
 done
 [[ -n "$archive" ]] || { echo "make-example-data: no CGAL data archive (scripts/install-deps.sh)" >&2; exit 2; }
-tar -xzf "$archive" -C "$tmp" data/meshes/bunny00.off data/meshes/cow.off
+tar -xzf "$archive" -C "$tmp" data/meshes/elephant.off data/meshes/cow.off
 rm -rf "$out.new"
 "$gcray" render --out "$out.new/procedural" --procedural --seeds 900000000:900000003 --views 6 \
     --size 128 --gt-mesh-resolution 0
-"$gcray" render --out "$out.new/meshes" --mesh "$tmp/data/meshes/bunny00.off" \
+"$gcray" render --out "$out.new/meshes" --mesh "$tmp/data/meshes/elephant.off" \
     "$tmp/data/meshes/cow.off" --views 6 --size 128 --texture
 rm -rf "$out"
 mv "$out.new" "$out"
