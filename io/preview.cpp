@@ -24,7 +24,7 @@ constexpr double kPi = 3.14159265358979323846;
 const cv::Scalar kFirst(255, 140, 0), kOther(40, 120, 255), kMissing(200, 40, 40); // RGB
 
 // A viewpoint behind and above the cameras' mean centre, far enough that every camera centre and
-// the object's cube fall inside the field of view; image-up follows the first camera's.
+// the object fall inside the field of view; image-up follows the first recovered camera's.
 geom::Camera overview_camera(const std::vector<std::optional<geom::Camera>>& cameras,
                              const PreviewSettings& s) {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero(), up = -Eigen::Vector3d::UnitY();
@@ -38,14 +38,14 @@ geom::Camera overview_camera(const std::vector<std::optional<geom::Camera>>& cam
             reach = std::max(reach, c->centre().norm());
             ++count;
         }
-    Eigen::Vector3d dir = count > 0 ? mean / count : Eigen::Vector3d(0, 0, -1);
-    if (dir.norm() < 1e-6 * reach)
-        dir = count > 0 ? cameras.front().value_or(geom::Camera{}).centre() : dir;
-    if (dir.norm() < 1e-9)
-        dir = Eigen::Vector3d(0, 0, -1);
+    // Cameras all round the object average to about nothing: then look from camera 0's side.
+    Eigen::Vector3d dir = count > 0 ? Eigen::Vector3d(mean / count) : Eigen::Vector3d(0, 0, -1);
+    if (dir.norm() < 0.2 * reach)
+        dir = Eigen::Vector3d(0, 0, -1); // the normalised frame's camera 0 centre
     dir = (dir.normalized() + 0.6 * up.normalized()).normalized();
     const double fov = 45.0 * kPi / 180.0;
-    const double distance = 1.25 * reach / std::sin(0.5 * fov) + reach;
+    // The sphere of radius `reach` about the origin (cameras and object) just fits the view.
+    const double distance = 1.1 * reach / std::sin(0.5 * fov);
     return geom::Camera::look_at(distance * dir, Eigen::Vector3d::Zero(), up, fov, s.width,
                                  s.height);
 }

@@ -315,17 +315,6 @@ int run_reconstruct(const std::vector<std::string>& raw) {
         {"intrinsics", opt.has("focal")        ? "focal " + opt.get("focal")
                        : opt.has("intrinsics") ? "from " + opt.get("intrinsics")
                                                : "estimated (focal only)"}};
-    progress.begin("write " + out.string());
-    io::write_reconstruction(ctx, out, opt.has("overwrite"), photos, r, record);
-    progress.finish();
-    if (!profile.empty()) {
-        ctx.profiler().collect();
-        ctx.profiler().write_chrome_trace(profile);
-    }
-
-    int recovered = 0;
-    for (const auto& c : r.cameras)
-        recovered += c ? 1 : 0;
     std::string truth_line;
     if (!truth.empty()) {
         // The metrics of gcray eval on this one subset (the first photo defines both frames).
@@ -341,6 +330,19 @@ int run_reconstruct(const std::vector<std::string>& raw) {
                       sc.translation_accuracy(), sc.centre_accuracy());
         truth_line = buf;
     }
+    if (!truth_line.empty())
+        record.settings.push_back({"pose errors", truth_line});
+    progress.begin("write " + out.string());
+    io::write_reconstruction(ctx, out, opt.has("overwrite"), photos, r, record);
+    progress.finish();
+    if (!profile.empty()) {
+        ctx.profiler().collect();
+        ctx.profiler().write_chrome_trace(profile);
+    }
+
+    int recovered = 0;
+    for (const auto& c : r.cameras)
+        recovered += c ? 1 : 0;
     if (opt.has("json")) {
         std::cout << io::read_file_bytes((out / "reconstruction.json").string());
     } else {

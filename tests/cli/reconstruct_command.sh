@@ -107,6 +107,8 @@ fi
 expect 0 "pose errors against .*rotation acc@15" reconstruct "${scene_big}images/000.png" \
     "${scene_big}images/001.png" "${scene_big}images/002.png" --masks "${scene_big}masks" \
     --truth "${scene_big}cameras.json" --out "$tmp/truth" "${run[@]}"
+grep -q '"pose errors": "pose errors against' "$tmp/truth/reconstruction.json" ||
+    { echo "FAIL: reconstruction.json lacks the pose errors"; fail=1; }
 expect 2 "cameras.json: no camera for p0.png" reconstruct "${p[@]}" --masks "$tmp/masks" \
     --truth "${scene_big}cameras.json" --out "$tmp/o" "${run[@]}"
 
