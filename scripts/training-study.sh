@@ -45,5 +45,12 @@ case "$arm" in
   *) echo "unknown arm $arm" >&2; exit 1 ;;
 esac
 sed -i "s|^name = .*|name = \"study-$arm\"|" "$config"
-exec "$gcray" train --config "$config" --run "$runs/$arm" --data "$data" --train-scenes 12000 \
-  --hours "$hours" --steps 100000 --warmup 500 --validate-every 100000 "${extra[@]}"
+common=(--config "$config" --data "$data" --train-scenes 12000 --steps 100000 --warmup 500
+        --validate-every 100000 "${extra[@]}")
+# Data the arm lacks (notex's untextured renders) is rendered first, one worker per core, so
+# the arm's clock starts with its data ready.
+for w in 0 1; do
+  "$gcray" train "${common[@]}" --prepare-only --prepare-worker "$w/2" >>"$runs/$arm.prepare.log" 2>&1 &
+done
+wait
+exec "$gcray" train "${common[@]}" --run "$runs/$arm" --hours "$hours"
