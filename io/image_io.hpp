@@ -1,6 +1,7 @@
 // Images through OpenCV: 8-bit PNG/JPEG read as RGB (channel order R, G, B in memory) or as
-// single-channel masks, and PNG written atomically. Pixels are taken as stored: JPEG EXIF
-// orientation is not applied, so the pixel grid is the one the file's camera intrinsics refer to.
+// single-channel masks, and PNG written atomically. read_rgb and read_mask take pixels as stored
+// (JPEG EXIF orientation is not applied, so the grid is the one a dataset's intrinsics refer to);
+// read_photo, for users' photos, converts depth and channels and applies the orientation.
 #pragma once
 
 #include <cstdint>

@@ -53,6 +53,14 @@ struct Prepared {
 
 } // namespace
 
+net::Limits training_limits(const TrainOptions& options) {
+    net::Limits limits;
+    limits.batch = options.batch;
+    limits.sdf_points = options.examples.sdf_points();
+    limits.eik_points = options.examples.eik_points();
+    return limits;
+}
+
 TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
     std::ostream& out = setup.out ? *setup.out : std::cerr;
     const fs::path& run = setup.run_dir;
@@ -109,11 +117,7 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
     out << "data: " << train_data.scenes.size() << " training scenes (seeds "
         << train_data.first_seed << "..)\n";
 
-    net::Limits limits;
-    limits.batch = options.batch;
-    limits.sdf_points = options.examples.sdf_points();
-    limits.eik_points = options.examples.eik_points();
-    net::GCRayNet net(ctx, config, limits);
+    net::GCRayNet net(ctx, config, training_limits(options));
     net.initialize(options.seed);
     const Tensor& params = net.store().params_flat();
     Tensor ema = ctx.tensor({static_cast<std::int64_t>(params.numel())}, DType::f32, "ema");

@@ -53,4 +53,8 @@ struct TrainResult {
 // resume, a corrupt checkpoint, a loss that became NaN: the message says which step).
 TrainResult run_training(Context& ctx, const TrainerSetup& setup);
 
+// The network's batch limits a run with these options needs (batch, SDF and eikonal points):
+// the trainer and `gcray train --validate` size the network the same way.
+net::Limits training_limits(const TrainOptions& options);
+
 } // namespace gcray::train

@@ -25,6 +25,8 @@ class Options {
     bool has(const std::string& name) const { return values_.count(name) != 0; }
     std::string get(const std::string& name, const std::string& fallback = "") const;
     long get_int(const std::string& name, long fallback) const;
+    // The option's value as a number (the whole text must parse), or fallback when absent.
+    double get_double(const std::string& name, double fallback) const;
 
   private:
     std::map<std::string, std::string> values_;

@@ -211,12 +211,10 @@ int run_eval(const std::vector<std::string>& raw_args) {
     options.seed = static_cast<std::uint64_t>(seed);
 
     io::ColmapOptions colmap;
-    const std::string timeout = opt.get("colmap-timeout", "300");
-    char* end = nullptr;
-    colmap.step_timeout_s = std::strtod(timeout.c_str(), &end);
-    if (timeout.empty() || *end != '\0' || !(colmap.step_timeout_s > 0.0) ||
-        !std::isfinite(colmap.step_timeout_s))
-        throw UsageError("--colmap-timeout needs seconds > 0, got '" + timeout + "'");
+    colmap.step_timeout_s = opt.get_double("colmap-timeout", 300.0);
+    if (!(colmap.step_timeout_s > 0.0) || !std::isfinite(colmap.step_timeout_s))
+        throw UsageError("--colmap-timeout needs seconds > 0, got '" + opt.get("colmap-timeout") +
+                         "'");
     const long threads = opt.get_int("colmap-threads", 2);
     if (threads < 1 || threads > 256)
         throw UsageError("--colmap-threads needs 1 .. 256");

@@ -55,4 +55,15 @@ long Options::get_int(const std::string& name, long fallback) const {
     return v;
 }
 
+double Options::get_double(const std::string& name, double fallback) const {
+    auto it = values_.find(name);
+    if (it == values_.end())
+        return fallback;
+    char* end = nullptr;
+    const double v = std::strtod(it->second.c_str(), &end);
+    if (end == it->second.c_str() || *end != '\0')
+        throw UsageError("option --" + name + " needs a number, got '" + it->second + "'");
+    return v;
+}
+
 } // namespace gcray::cli

@@ -149,15 +149,6 @@ std::string mask_for(const std::string& masks_dir, const std::string& image) {
     throw InvalidArgument(same.string() + ": no mask for " + image + " in --masks " + masks_dir);
 }
 
-double parse_double(const Options& opt, const std::string& name) {
-    const std::string v = opt.get(name);
-    char* end = nullptr;
-    const double x = std::strtod(v.c_str(), &end);
-    if (end == v.c_str() || *end != '\0')
-        throw UsageError("option --" + name + " needs a number, got '" + v + "'");
-    return x;
-}
-
 // The cameras of `file` for the photos, matched by file name (the known poses of --truth or the
 // known intrinsics of --intrinsics). Throws InvalidArgument naming the file for a photo it lacks
 // or a camera whose size is not the photo's.
@@ -189,7 +180,7 @@ std::vector<Eigen::Matrix3d> known_intrinsics(const Options& opt,
                                               const std::vector<io::PreparedPhoto>& photos) {
     std::vector<Eigen::Matrix3d> out;
     if (opt.has("focal")) {
-        const double f = parse_double(opt, "focal");
+        const double f = opt.get_double("focal", 0.0);
         if (!(f > 0.0) || !std::isfinite(f))
             throw UsageError("--focal must be a positive number of pixels");
         for (const io::PreparedPhoto& p : photos) {

@@ -77,20 +77,6 @@ void parse_views(const std::string& spec, train::TrainOptions& o) {
     }
 }
 
-double get_double(const Options& opt, const std::string& name, double fallback) {
-    if (!opt.has(name))
-        return fallback;
-    try {
-        std::size_t used = 0;
-        const double v = std::stod(opt.get(name), &used);
-        if (used != opt.get(name).size())
-            throw std::invalid_argument(name);
-        return v;
-    } catch (const std::exception&) {
-        throw UsageError("--" + name + " needs a number, got '" + opt.get(name) + "'");
-    }
-}
-
 // `--validate DIR`: the run's validation on the EMA weights of its last intact checkpoint, with
 // the run's own options (held-out scenes, views, sampler steps), printed as the log's JSON line.
 int validate_run(const std::string& run_dir, const std::string& device) {
@@ -102,11 +88,8 @@ int validate_run(const std::string& run_dir, const std::string& device) {
         throw InvalidArgument(run_dir + ": no checkpoint to validate");
     Context ctx(device);
     const net::ModelConfig config = io::checkpoint_config(checkpoint->string());
-    net::Limits limits; // as the trainer sizes it: validation computes the losses too
-    limits.batch = options.batch;
-    limits.sdf_points = options.examples.sdf_points();
-    limits.eik_points = options.examples.eik_points();
-    net::GCRayNet net(ctx, config, limits);
+    net::GCRayNet net(ctx, config, train::training_limits(options)); // validation computes losses
+
     io::load_trained_weights(ctx, net, checkpoint->string());
     std::cerr << "validating " << checkpoint->string() << "\n";
     const train::ValidateFn validate = train::make_validation(ctx, config, options);
@@ -164,7 +147,7 @@ int run_train(const std::vector<std::string>& args) {
             if (opt.has(fixed))
                 throw UsageError(std::string("--") + fixed +
                                  " cannot change on --resume (the run keeps its options)");
-        setup.resume_hours = get_double(opt, "hours", -1);
+        setup.resume_hours = opt.get_double("hours", -1);
     } else {
         if (!opt.has("config"))
             throw UsageError("--config FILE.toml is required for a new run");
@@ -174,17 +157,17 @@ int run_train(const std::vector<std::string>& args) {
         o.train_scenes = static_cast<int>(opt.get_int("train-scenes", o.train_scenes));
         o.val_scenes = static_cast<int>(opt.get_int("val-scenes", o.val_scenes));
         o.steps = static_cast<int>(opt.get_int("steps", o.steps));
-        o.hours = get_double(opt, "hours", o.hours);
+        o.hours = opt.get_double("hours", o.hours);
         o.batch = static_cast<int>(opt.get_int("batch", o.batch));
         if (opt.has("views"))
             parse_views(opt.get("views"), o);
-        o.lr = static_cast<float>(get_double(opt, "lr", o.lr));
+        o.lr = static_cast<float>(opt.get_double("lr", o.lr));
         o.warmup_steps = static_cast<int>(opt.get_int("warmup", o.warmup_steps));
         o.seed = static_cast<std::uint64_t>(opt.get_int("seed", static_cast<long>(o.seed)));
-        o.ema_decay = static_cast<float>(get_double(opt, "ema-decay", o.ema_decay));
+        o.ema_decay = static_cast<float>(opt.get_double("ema-decay", o.ema_decay));
         o.validate_every = static_cast<int>(opt.get_int("validate-every", o.validate_every));
         o.val_sampler_steps = static_cast<int>(opt.get_int("val-steps", o.val_sampler_steps));
-        o.checkpoint_minutes = get_double(opt, "checkpoint-minutes", o.checkpoint_minutes);
+        o.checkpoint_minutes = opt.get_double("checkpoint-minutes", o.checkpoint_minutes);
         o.keep_last = static_cast<int>(opt.get_int("keep-last", o.keep_last));
         o.log_every = static_cast<int>(opt.get_int("log-every", o.log_every));
         o.no_sdf_condition = opt.has("no-sdf-condition");
