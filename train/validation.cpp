@@ -247,6 +247,48 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
     return record;
 }
 
+BlindLoss blind_loss_diff(const std::vector<data::TrainingScene>& scenes, int n) {
+    BlindLoss out;
+    if (scenes.empty() || n < 1 || n > scenes.front().views)
+        return out;
+    // Per (view 0 or a later view, token, component): sums for the mean and the variance. Later
+    // views are exchangeable (random subsets in random order), so they share one mean.
+    const int L = scenes.front().rays_per_view();
+    const std::size_t cells = static_cast<std::size_t>(2 * L) * 7;
+    std::vector<double> sum(cells, 0.0), sum_sq(cells, 0.0), count(cells, 0.0);
+    data::ExampleOptions eo; // only the rays are used: the fewest samples
+    eo.sdf_near = eo.eik_near = 1;
+    eo.sdf_uniform = eo.eik_uniform = 0;
+    for (const data::TrainingScene& scene : scenes) {
+        scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
+        const data::Example ex = data::make_example(scene, validation_views(scene, n), eo, rng);
+        for (std::size_t i = 0; i < ex.rays.size(); ++i) {
+            const std::size_t token = i / 7, view = token / static_cast<std::size_t>(L);
+            const std::size_t cell = ((view == 0 ? 0 : static_cast<std::size_t>(L)) +
+                                      token % static_cast<std::size_t>(L)) *
+                                         7 +
+                                     i % 7;
+            sum[cell] += ex.rays[i];
+            sum_sq[cell] += static_cast<double>(ex.rays[i]) * ex.rays[i];
+            count[cell] += 1;
+        }
+    }
+    // Mean squared deviation from the cell's mean, weighted by how many elements each cell holds,
+    // which is L_diff's plain average over [M, 7].
+    // Components 0-2 are v, 3-5 m, 6 the depth d.
+    double squared[3] = {0, 0, 0}, elements[3] = {0, 0, 0};
+    for (std::size_t c = 0; c < cells; ++c) {
+        const int group = c % 7 < 3 ? 0 : c % 7 < 6 ? 1 : 2;
+        squared[group] += sum_sq[c] - (count[c] > 0 ? sum[c] * sum[c] / count[c] : 0.0);
+        elements[group] += count[c];
+    }
+    out.total = (squared[0] + squared[1] + squared[2]) / (elements[0] + elements[1] + elements[2]);
+    out.direction = squared[0] / elements[0];
+    out.moment = squared[1] / elements[1];
+    out.depth = squared[2] / elements[2];
+    return out;
+}
+
 ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
                            const TrainOptions& options) {
     struct Held {
@@ -266,7 +308,12 @@ ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
     for (const ValAtN& v : floor.per_n)
         std::cerr << " N=" << v.n << " rot@15 " << v.rotation << " rot@30 " << v.rotation_30
                   << " median " << v.rotation_median_deg << " deg trans@0.1 " << v.translation;
-    std::cerr << "\n";
+    const int loss_n = options.val_views[options.val_views.size() / 2];
+    std::cerr << "; image-blind L_diff (each ray at its position's held-out mean, x0) at N="
+              << loss_n << " ";
+    const BlindLoss blind = blind_loss_diff(held->data.scenes, loss_n);
+    std::cerr << blind.total << " (per element: v " << blind.direction << ", m " << blind.moment
+              << ", d " << blind.depth << ")\n";
     return [held, options](Context& c, net::GCRayNet& net) {
         return validate_scenes(c, net, held->data.scenes, held->meshes, options);
     };

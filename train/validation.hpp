@@ -38,4 +38,13 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
 ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const TrainOptions& options,
                        int max_views);
 
+// What L_diff (x0 target) an image-blind predictor reaches on the validation subsets of N
+// views: every ray at its position's mean over the held-out set (view 0 apart from the rest).
+// The loss at high t, where x_t holds almost nothing, is read against it. All -1 when there is no
+// subset of N views. Also per element of each part of the ray (v, m, d).
+struct BlindLoss {
+    double total = -1, direction = -1, moment = -1, depth = -1;
+};
+BlindLoss blind_loss_diff(const std::vector<data::TrainingScene>& scenes, int n);
+
 } // namespace gcray::train

@@ -224,6 +224,37 @@ TEST(Validation, GroundTruthRaysScorePerfectly) {
     EXPECT_LT(wrong.rotation_accuracy(), 0.5);
 }
 
+// The image-blind L_diff is each ray position's variance over the scenes: 0 for one scene, and
+// for two the mean of ((x_a - x_b) / 2)^2 over the positions (view 0 and the later views apart).
+TEST(Validation, BlindLossIsThePositionsVariance) {
+    const gcray::data::TrainingScene a = eight_view_scene(21), b = eight_view_scene(22);
+    const gcray::train::BlindLoss one = gcray::train::blind_loss_diff({a}, 2);
+    EXPECT_NEAR(one.total, 0.0, 1e-12);
+    // N = 2: view 0 and one later view, so every position holds one ray of each scene.
+    gcray::data::ExampleOptions eo;
+    eo.sdf_near = eo.eik_near = 1;
+    eo.sdf_uniform = eo.eik_uniform = 0;
+    std::vector<float> rays[2];
+    int k = 0;
+    for (const gcray::data::TrainingScene* s : {&a, &b}) {
+        gcray::scenes::SplitMix64 rng(gcray::scenes::derive_seed(s->seed, 7));
+        rays[k++] =
+            gcray::data::make_example(*s, gcray::train::validation_views(*s, 2), eo, rng).rays;
+    }
+    ASSERT_EQ(rays[0].size(), rays[1].size());
+    double total = 0, direction = 0;
+    for (std::size_t i = 0; i < rays[0].size(); ++i) {
+        const double half = (static_cast<double>(rays[0][i]) - rays[1][i]) / 2;
+        total += half * half;
+        direction += i % 7 < 3 ? half * half : 0.0;
+    }
+    const gcray::train::BlindLoss two = gcray::train::blind_loss_diff({a, b}, 2);
+    EXPECT_NEAR(two.total, total / static_cast<double>(rays[0].size()), 1e-6);
+    EXPECT_NEAR(two.direction, direction / (static_cast<double>(rays[0].size()) * 3 / 7), 1e-6);
+    EXPECT_GT(two.total, 1e-4);
+    EXPECT_DOUBLE_EQ(gcray::train::blind_loss_diff({a, b}, 9).total, -1.0);
+}
+
 } // namespace
 
 namespace {
