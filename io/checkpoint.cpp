@@ -1,8 +1,12 @@
 // Network checkpoints as safetensors (checkpoint.hpp).
 #include "io/checkpoint.hpp"
 
+#include "io/atomic_file.hpp"
 #include "io/train_checkpoint.hpp"
+#include "model/net/config.hpp"
 #include "runtime/error.hpp"
+
+#include <filesystem>
 
 namespace gcray::io {
 
@@ -124,6 +128,30 @@ void load_trained_weights(Context& ctx, net::GCRayNet& net, const std::string& p
     const auto format = meta.find("format");
     const bool training = format != meta.end() && format->second == kTrainCheckpointFormat;
     load_weights(ctx, net, path, training ? "ema." : "");
+}
+
+std::string trained_weights_file(const std::string& given) {
+    namespace fs = std::filesystem;
+    std::string path = given;
+    fs::path config_json;
+    if (fs::is_directory(path)) {
+        config_json = fs::path(path) / "config.json";
+        path = (fs::path(path) / "weights.safetensors").string();
+    }
+    if (!fs::exists(path))
+        throw InvalidArgument(path + ": no weights (train a model with `gcray train`, or name "
+                                     "another weights file)");
+    if (!config_json.empty() && fs::exists(config_json)) {
+        const net::ModelConfig beside =
+            net::config_from_json(read_file_bytes(config_json.string()), config_json.string());
+        const net::ModelConfig own = checkpoint_config(path);
+        const std::vector<std::string> diff = net::config_differences(own, beside);
+        if (!diff.empty())
+            throw InvalidArgument(config_json.string() + ": not the config of " + path + " (" +
+                                  diff.front() + " is " + net::config_value(beside, diff.front()) +
+                                  ", the weights' " + net::config_value(own, diff.front()) + ")");
+    }
+    return path;
 }
 
 } // namespace gcray::io

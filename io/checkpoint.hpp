@@ -45,5 +45,10 @@ void load_weights(Context& ctx, net::GCRayNet& net, const std::string& path,
 // The weights a trained model is used with: a weights file as it is, a training checkpoint by its
 // EMA weights (what validation scores and shipping keeps).
 void load_trained_weights(Context& ctx, net::GCRayNet& net, const std::string& path);
+// The weights file a user's PATH names: a file as it is, or a folder holding weights.safetensors
+// (what `weights/` ships) and perhaps the config.json it was trained with, which must then be the
+// weights' own. Throws InvalidArgument naming the file when there are no weights or the configs
+// differ (naming the first key that does).
+std::string trained_weights_file(const std::string& path);
 
 } // namespace gcray::io

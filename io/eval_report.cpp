@@ -6,7 +6,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <sstream>
 
 namespace gcray::io {
@@ -28,8 +30,10 @@ std::string fixed(double v, int decimals) {
     return buf;
 }
 
+// One table; methods for which `row` is false (e.g. no surface scores) are left out.
 void table(std::ostringstream& out, const eval::EvalResult& r, const std::string& title,
-           const std::function<std::string(const eval::Aggregate&)>& cell) {
+           const std::function<std::string(const eval::Aggregate&)>& cell,
+           const std::function<bool(const std::string&)>& row = nullptr) {
     out << "### " << title << "\n\n| Method |";
     for (int n : r.ns)
         out << " N=" << n << " |";
@@ -38,6 +42,8 @@ void table(std::ostringstream& out, const eval::EvalResult& r, const std::string
         out << "---:|";
     out << "\n";
     for (const std::string& m : r.methods) {
+        if (row && !row(m))
+            continue;
         out << "| " << m << " |";
         for (int n : r.ns) {
             const eval::Aggregate* a = find(r, m, n);
@@ -46,6 +52,14 @@ void table(std::ostringstream& out, const eval::EvalResult& r, const std::string
         out << "\n";
     }
     out << "\n";
+}
+
+// JSON has no infinity: an empty mesh's distances are written as null.
+ojson distance_json(double d) {
+    return std::isfinite(d) ? ojson(d) : ojson(nullptr);
+}
+double distance_from_json(const nlohmann::json& j) {
+    return j.is_null() ? std::numeric_limits<double>::infinity() : j.get<double>();
 }
 
 } // namespace
@@ -63,6 +77,41 @@ std::string eval_markdown(const eval::EvalResult& r, int decimals) {
               return std::to_string(a.registered) + "/" + std::to_string(a.cameras) + " (" +
                      std::to_string(a.failed) + ")";
           });
+    // Surface tables for the methods that predicted meshes on scenes with a GT surface.
+    auto has_surfaces = [&](const std::string& m) {
+        for (const eval::Aggregate& a : r.aggregates)
+            if (a.method == m && a.surfaces > 0)
+                return true;
+        return false;
+    };
+    bool any_surface = false;
+    for (const std::string& m : r.methods)
+        any_surface = any_surface || has_surfaces(m);
+    if (any_surface) {
+        auto surface_cell = [decimals](double eval::Aggregate::*field, bool over_non_empty) {
+            return [field, over_non_empty, decimals](const eval::Aggregate& a) {
+                if (a.surfaces == 0 || (over_non_empty && a.surfaces == a.empty_surfaces))
+                    return std::string("–");
+                return fixed(a.*field, decimals);
+            };
+        };
+        table(out, r, "Chamfer-L1 (GT fitted to [-0.5, 0.5]^3; non-empty meshes)",
+              surface_cell(&eval::Aggregate::chamfer_l1, true), has_surfaces);
+        table(out, r, "Hausdorff distance (non-empty meshes)",
+              surface_cell(&eval::Aggregate::hausdorff, true), has_surfaces);
+        table(out, r, "Normal consistency (an empty mesh counts 0)",
+              surface_cell(&eval::Aggregate::normal_consistency, false), has_surfaces);
+        table(out, r, "F-score@0.05 (an empty mesh counts 0)",
+              surface_cell(&eval::Aggregate::f_score_05, false), has_surfaces);
+        table(out, r, "F-score@0.01 (an empty mesh counts 0)",
+              surface_cell(&eval::Aggregate::f_score_01, false), has_surfaces);
+        table(
+            out, r, "Surfaces scored (empty meshes)",
+            [](const eval::Aggregate& a) {
+                return std::to_string(a.surfaces) + " (" + std::to_string(a.empty_surfaces) + ")";
+            },
+            has_surfaces);
+    }
     out << r.scenes.size() << " scenes, " << r.subsets_per_n << " subsets per scene and N, seed "
         << r.seed << ". Means over all subsets; unregistered views count as misses.\n";
     for (const std::string& note : r.notes)
@@ -72,7 +121,7 @@ std::string eval_markdown(const eval::EvalResult& r, int decimals) {
 
 std::string eval_json(const eval::EvalResult& r) {
     ojson subsets = ojson::array();
-    for (const eval::SubsetResult& s : r.subsets)
+    for (const eval::SubsetResult& s : r.subsets) {
         subsets.push_back({{"method", s.method},
                            {"scene", s.scene},
                            {"n", s.n},
@@ -85,8 +134,16 @@ std::string eval_json(const eval::EvalResult& r) {
                            {"translation_accuracy", s.translation_accuracy},
                            {"centre_accuracy", s.centre_accuracy},
                            {"wall_s", s.wall_s}});
+        if (s.surface)
+            subsets.back()["surface"] = {{"empty", s.surface_empty},
+                                         {"chamfer_l1", distance_json(s.chamfer_l1)},
+                                         {"hausdorff", distance_json(s.hausdorff)},
+                                         {"normal_consistency", s.normal_consistency},
+                                         {"f_score_05", s.f_score_05},
+                                         {"f_score_01", s.f_score_01}};
+    }
     ojson aggregates = ojson::array();
-    for (const eval::Aggregate& a : r.aggregates)
+    for (const eval::Aggregate& a : r.aggregates) {
         aggregates.push_back({{"method", a.method},
                               {"n", a.n},
                               {"subsets", a.subsets},
@@ -96,6 +153,15 @@ std::string eval_json(const eval::EvalResult& r) {
                               {"rotation_accuracy", a.rotation_accuracy},
                               {"translation_accuracy", a.translation_accuracy},
                               {"centre_accuracy", a.centre_accuracy}});
+        if (a.surfaces > 0)
+            aggregates.back()["surface"] = {{"scored", a.surfaces},
+                                            {"empty", a.empty_surfaces},
+                                            {"chamfer_l1", a.chamfer_l1},
+                                            {"hausdorff", a.hausdorff},
+                                            {"normal_consistency", a.normal_consistency},
+                                            {"f_score_05", a.f_score_05},
+                                            {"f_score_01", a.f_score_01}};
+    }
     const ojson root = {
         {"format", "gcray.eval"},
         {"version", 1},
@@ -135,6 +201,16 @@ eval::EvalResult parse_eval_json(const std::string& text, const std::string& whe
             g.rotation_accuracy = a.at("rotation_accuracy").get<double>();
             g.translation_accuracy = a.at("translation_accuracy").get<double>();
             g.centre_accuracy = a.at("centre_accuracy").get<double>();
+            if (a.contains("surface")) {
+                const auto& f = a.at("surface");
+                g.surfaces = f.at("scored").get<int>();
+                g.empty_surfaces = f.at("empty").get<int>();
+                g.chamfer_l1 = f.at("chamfer_l1").get<double>();
+                g.hausdorff = f.at("hausdorff").get<double>();
+                g.normal_consistency = f.at("normal_consistency").get<double>();
+                g.f_score_05 = f.at("f_score_05").get<double>();
+                g.f_score_01 = f.at("f_score_01").get<double>();
+            }
             r.aggregates.push_back(g);
         }
         for (const auto& s : root.at("subsets")) {
@@ -151,6 +227,16 @@ eval::EvalResult parse_eval_json(const std::string& text, const std::string& whe
             x.translation_accuracy = s.at("translation_accuracy").get<double>();
             x.centre_accuracy = s.at("centre_accuracy").get<double>();
             x.wall_s = s.at("wall_s").get<double>();
+            if (s.contains("surface")) {
+                const auto& f = s.at("surface");
+                x.surface = true;
+                x.surface_empty = f.at("empty").get<bool>();
+                x.chamfer_l1 = distance_from_json(f.at("chamfer_l1"));
+                x.hausdorff = distance_from_json(f.at("hausdorff"));
+                x.normal_consistency = f.at("normal_consistency").get<double>();
+                x.f_score_05 = f.at("f_score_05").get<double>();
+                x.f_score_01 = f.at("f_score_01").get<double>();
+            }
             r.subsets.push_back(x);
         }
     } catch (const nlohmann::json::exception& e) {

@@ -32,6 +32,10 @@ class Options {
     std::map<std::string, std::string> values_;
 };
 
+// --weights PATH as given, else $GCRAY_WEIGHTS, else the source tree's weights/ (what a fresh
+// clone ships), for io::trained_weights_file.
+std::string weights_path(const std::string& given);
+
 int run_devices(const std::vector<std::string>& args);
 int run_selfcheck(const std::vector<std::string>& args);
 int run_render(const std::vector<std::string>& args);

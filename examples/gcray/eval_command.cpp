@@ -8,9 +8,11 @@
 #include "io/dataset.hpp"
 #include "io/eval_report.hpp"
 #include "io/model_views.hpp"
+#include "io/sdf_mesh.hpp"
 #include "model/eval/evaluation.hpp"
 #include "model/eval/pose_sources.hpp"
 #include "model/infer/model_pose_source.hpp"
+#include "model/infer/sdf_grid_evaluator.hpp"
 #include "runtime/error.hpp"
 
 #include <chrono>
@@ -41,12 +43,19 @@ const char* kHelp =
     "                             distance 1); gt-noise:R,T sets the two apart (default 0)\n"
     "  --method colmap            COLMAP (CPU SIFT, exhaustive matching, mapper) on the subset\n"
     "  --method floor             every camera at the training rig's mean relative pose\n"
-    "  --method gcray:WEIGHTS     the trained model (weights.safetensors of a run, or the EMA of\n"
-    "                             one of its checkpoints): images cropped around their masks, the "
-    "sampler\n"
-    "                             (all T DDPM steps, or --ddim-steps K), rays -> cameras\n"
-    "  --ddim-steps K             gcray's sampler: K deterministic DDIM steps (default 0 = DDPM)\n"
-    "  --device SEL               OpenCL device of the gcray method\n"
+    "  --method model[:WEIGHTS]   the trained model: WEIGHTS a weights file, a training\n"
+    "                             checkpoint (its EMA) or a folder holding weights.safetensors\n"
+    "                             (default $GCRAY_WEIGHTS, else the source tree's weights/);\n"
+    "                             images cropped around their masks, the sampler (all T DDPM\n"
+    "                             steps, or --ddim-steps K), rays -> cameras, and the SDF's mesh\n"
+    "                             for the surface metrics. Rows are labelled as given.\n"
+    "  --ddim-steps K             the model's sampler: K deterministic DDIM steps (default 0 =\n"
+    "                             DDPM)\n"
+    "  --mesh-resolution G        the model's SDF lattice for its mesh (default 64; 0: no mesh,\n"
+    "                             no surface metrics)\n"
+    "  --surface-samples K        points sampled per mesh for the surface metrics (default\n"
+    "                             100000)\n"
+    "  --device SEL               OpenCL device of the model\n"
     "  --views A:B                N from A to B inclusive (default 2:8; N > a scene's views is\n"
     "                             skipped for it)\n"
     "  --subsets K                subsets per scene and N (default 5)\n"
@@ -63,7 +72,10 @@ const char* kHelp =
     "normalised frame (GT centre: the stored scene's origin, the object centre; predicted\n"
     "centre: the least-squares point nearest the predicted optical axes), Umeyama-aligned\n"
     "camera-centre accuracy @0.1. Unregistered views count as misses; a failed COLMAP run\n"
-    "(crash, timeout, no model) makes all cameras of the subset misses.\n\n"
+    "(crash, timeout, no model) makes all cameras of the subset misses. For methods with a\n"
+    "mesh, on scenes with a GT surface (object.json or mesh.ply): CD-L1, Hausdorff, normal\n"
+    "consistency, F-score@0.05 and @0.01 in the subset's normalised frame, both meshes scaled\n"
+    "to fit the GT into [-0.5, 0.5]^3; an empty mesh is a miss (F 0).\n\n"
     "Exit codes: 0 ok, 1 usage (unknown method, bad option), 2 bad input (missing or\n"
     "malformed dataset, naming the file).\n";
 
@@ -108,17 +120,28 @@ std::pair<int, int> parse_views(const std::string& text) {
     }
 }
 
-// `--method gcray:WEIGHTS`: the trained model from a weights file (or a training checkpoint's
-// weights), on its own device context, fed by the one input path.
-class GcrayMethod : public eval::PoseSource {
+// `--method model[:WEIGHTS]`: the trained model from a weights file (or a training checkpoint's
+// EMA weights), on its own device context, fed by the one input path; with a mesh resolution,
+// each prediction also carries the mesh of the SDF the subset's images gave.
+struct ModelMethodOptions {
+    std::string label, weights, device;
+    int ddim_steps = 0;
+    int mesh_resolution = 64;
+};
+
+class ModelMethod : public eval::PoseSource {
   public:
-    GcrayMethod(const std::string& weights, const std::string& device, int ddim_steps)
-        : ctx_(device), net_(ctx_, io::checkpoint_config(weights), net::Limits{1, 1, 1}) {
-        io::load_trained_weights(ctx_, net_, weights); // a training checkpoint: its EMA
+    explicit ModelMethod(const ModelMethodOptions& m)
+        : ctx_(m.device), net_(ctx_, io::checkpoint_config(m.weights), net::Limits{1, 1, 1}) {
+        io::load_trained_weights(ctx_, net_, m.weights); // a training checkpoint: its EMA
+        if (m.mesh_resolution > 0)
+            grid_ = std::make_unique<infer::SdfGridEvaluator>(ctx_, m.mesh_resolution,
+                                                              net_.config().triplane.bound);
+        const int ddim_steps = m.ddim_steps;
         data::CropSettings crop;
         crop.out_size = net_.config().image_size;
         infer::ModelPoseSourceOptions o;
-        o.label = "gcray";
+        o.label = m.label;
         o.sampler.kind =
             ddim_steps > 0 ? diffusion::SamplerKind::ddim : diffusion::SamplerKind::ddpm;
         o.sampler.steps = ddim_steps;
@@ -126,24 +149,33 @@ class GcrayMethod : public eval::PoseSource {
             std::make_unique<infer::ModelPoseSource>(ctx_, net_, io::file_view_preparer(crop), o);
     }
     std::string name() const override { return source_->name(); }
+    bool predicts_mesh() const override { return grid_ != nullptr; }
     eval::Prediction predict(const eval::EvalScene& scene, const std::vector<int>& views,
                              std::uint64_t seed) override {
-        return source_->predict(scene, views, seed);
+        eval::Prediction p = source_->predict(scene, views, seed);
+        // The planes still hold this subset's encode (ModelPoseSource::last_rays).
+        if (grid_)
+            p.mesh = io::sdf_mesh(ctx_, *grid_, net_,
+                                  net::BatchSize{1, static_cast<int>(views.size()), 1, 1}, 0);
+        return p;
     }
 
   private:
     Context ctx_;
     net::GCRayNet net_;
+    std::unique_ptr<infer::SdfGridEvaluator> grid_;
     std::unique_ptr<infer::ModelPoseSource> source_;
 };
 
-std::unique_ptr<eval::PoseSource> make_method(const std::string& spec,
-                                              const io::ColmapOptions& colmap,
-                                              const std::string& device, int ddim_steps) {
-    if (spec.rfind("gcray:", 0) == 0) {
-        if (spec.size() <= 6)
-            throw UsageError("--method gcray:WEIGHTS needs a weights file");
-        return std::make_unique<GcrayMethod>(spec.substr(6), device, ddim_steps);
+std::unique_ptr<eval::PoseSource>
+make_method(const std::string& spec, const io::ColmapOptions& colmap, ModelMethodOptions model) {
+    if (spec == "model" || spec.rfind("model:", 0) == 0) {
+        if (spec == "model:")
+            throw UsageError("--method model:WEIGHTS needs a weights path");
+        model.label = spec;
+        model.weights =
+            io::trained_weights_file(weights_path(spec.size() > 6 ? spec.substr(6) : ""));
+        return std::make_unique<ModelMethod>(model);
     }
     if (spec == "gt-noise" || spec.rfind("gt-noise:", 0) == 0) {
         const std::string sigma = spec.size() > 9 ? spec.substr(9) : "";
@@ -158,12 +190,13 @@ std::unique_ptr<eval::PoseSource> make_method(const std::string& spec,
     if (spec == "floor")
         return std::make_unique<eval::FloorPoseSource>();
     throw UsageError("unknown method '" + spec +
-                     "' (gt-noise[:SIGMA], colmap, floor, gcray:WEIGHTS)");
+                     "' (gt-noise[:SIGMA], colmap, floor, model[:WEIGHTS])");
 }
 
 // Scenes of gcray render keep the object centre at the origin; for others the GT centre is the
-// least-squares point nearest the GT axes.
-eval::EvalScene load_eval_scene(const fs::path& folder) {
+// least-squares point nearest the GT axes. With `surface`, the GT surface too: the procedural
+// object's (marching cubes of its exact SDF, finer than the models' lattices) or mesh.ply.
+eval::EvalScene load_eval_scene(const fs::path& folder, bool surface) {
     io::LoadOptions load;
     load.read_images = false;
     const io::LoadedScene loaded = io::load_scene(folder, load);
@@ -177,6 +210,11 @@ eval::EvalScene load_eval_scene(const fs::path& folder) {
                       (loaded.scene.info && loaded.scene.info->generator.rfind("gcray", 0) == 0);
     if (!ours)
         s.centre = std::nullopt;
+    if (surface && loaded.scene.object)
+        s.surface =
+            std::make_shared<const geom::TriangleMesh>(io::procedural_mesh(*loaded.scene.object));
+    else if (surface && loaded.scene.mesh)
+        s.surface = std::make_shared<const geom::TriangleMesh>(*loaded.scene.mesh);
     return s;
 }
 
@@ -193,11 +231,13 @@ int run_eval(const std::vector<std::string>& raw_args) {
     const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
     const Options opt(args, {"help", "json"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
-                       "colmap-threads", "device", "ddim-steps"});
+                       "colmap-threads", "device", "ddim-steps", "mesh-resolution",
+                       "surface-samples"});
     if (!opt.has("data"))
         throw UsageError("--data DIR is required");
     if (method_specs.empty())
-        throw UsageError("give at least one --method (gt-noise[:SIGMA], colmap, floor)");
+        throw UsageError("give at least one --method (gt-noise[:SIGMA], colmap, floor, "
+                         "model[:WEIGHTS])");
 
     eval::EvalOptions options;
     std::tie(options.n_min, options.n_max) = parse_views(opt.get("views", "2:8"));
@@ -221,18 +261,34 @@ int run_eval(const std::vector<std::string>& raw_args) {
     colmap.num_threads = static_cast<int>(threads);
     colmap.mapper_args = mapper_args;
 
+    ModelMethodOptions model;
+    model.device = opt.get("device");
+    const long ddim = opt.get_int("ddim-steps", 0);
+    if (ddim < 0 || ddim > 100000)
+        throw UsageError("--ddim-steps needs 0 .. 100000");
+    model.ddim_steps = static_cast<int>(ddim);
+    const long mesh_res = opt.get_int("mesh-resolution", 64);
+    if (mesh_res != 0 && (mesh_res < 8 || mesh_res > 512))
+        throw UsageError("--mesh-resolution needs 0 or 8 .. 512");
+    model.mesh_resolution = static_cast<int>(mesh_res);
+    const long samples = opt.get_int("surface-samples", 100000);
+    if (samples < 100 || samples > 10000000)
+        throw UsageError("--surface-samples needs 100 .. 10000000");
+    options.surface_samples = static_cast<std::size_t>(samples);
+
     std::vector<std::unique_ptr<eval::PoseSource>> owned;
     std::vector<eval::PoseSource*> methods;
+    bool meshes = false;
     for (const std::string& spec : method_specs) {
-        owned.push_back(make_method(spec, colmap, opt.get("device"),
-                                    static_cast<int>(opt.get_int("ddim-steps", 0))));
+        owned.push_back(make_method(spec, colmap, model));
         methods.push_back(owned.back().get());
+        meshes = meshes || owned.back()->predicts_mesh();
     }
 
     const fs::path data = opt.get("data");
     std::vector<eval::EvalScene> scenes;
     for (const fs::path& folder : io::read_dataset_index(data))
-        scenes.push_back(load_eval_scene(folder));
+        scenes.push_back(load_eval_scene(folder, meshes));
     if (scenes.empty())
         throw InvalidArgument((data / "dataset.json").string() + ": lists no scenes");
 

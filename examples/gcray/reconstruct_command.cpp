@@ -26,10 +26,6 @@
 
 #include <unistd.h>
 
-#ifndef GCRAY_DEFAULT_WEIGHTS
-#define GCRAY_DEFAULT_WEIGHTS "weights"
-#endif
-
 namespace gcray::cli {
 
 namespace {
@@ -105,35 +101,6 @@ std::vector<std::string> take_positional(std::vector<std::string>& args) {
     }
     args = rest;
     return photos;
-}
-
-// The weights file of --weights (a file, or a folder holding weights.safetensors and perhaps
-// the config.json it was trained with, which must then be the weights' own).
-std::string weights_file(const std::string& given) {
-    std::string path = given;
-    if (path.empty()) {
-        const char* env = std::getenv("GCRAY_WEIGHTS");
-        path = env && *env ? env : GCRAY_DEFAULT_WEIGHTS;
-    }
-    fs::path config_json;
-    if (fs::is_directory(path)) {
-        config_json = fs::path(path) / "config.json";
-        path = (fs::path(path) / "weights.safetensors").string();
-    }
-    if (!fs::exists(path))
-        throw InvalidArgument(path + ": no weights (train a model with `gcray train`, or pass "
-                                     "--weights PATH)");
-    if (!config_json.empty() && fs::exists(config_json)) {
-        const net::ModelConfig beside =
-            net::config_from_json(io::read_file_bytes(config_json.string()), config_json.string());
-        const net::ModelConfig own = io::checkpoint_config(path);
-        const std::vector<std::string> diff = net::config_differences(own, beside);
-        if (!diff.empty())
-            throw InvalidArgument(config_json.string() + ": not the config of " + path + " (" +
-                                  diff.front() + " is " + net::config_value(beside, diff.front()) +
-                                  ", the weights' " + net::config_value(own, diff.front()) + ")");
-    }
-    return path;
 }
 
 std::string mask_for(const std::string& masks_dir, const std::string& image) {
@@ -252,7 +219,7 @@ int run_reconstruct(const std::vector<std::string>& raw) {
     StageProgress progress(7);
     const auto t0 = std::chrono::steady_clock::now();
     progress.begin("load weights");
-    const std::string weights = weights_file(opt.get("weights"));
+    const std::string weights = io::trained_weights_file(weights_path(opt.get("weights")));
     const net::ModelConfig config = io::checkpoint_config(weights);
     if (images.size() < 2)
         throw InvalidArgument(std::to_string(images.size()) +

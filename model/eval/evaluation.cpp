@@ -1,6 +1,8 @@
 // The evaluation protocol (see evaluation.hpp).
 #include "model/eval/evaluation.hpp"
 
+#include "model/geometry/normalize.hpp"
+#include "model/infer/surface_scores.hpp"
 #include "model/metrics/pose_metrics.hpp"
 #include "model/scenes/random.hpp"
 #include "runtime/error.hpp"
@@ -146,6 +148,31 @@ std::vector<std::vector<int>> view_subsets(int num_views, int n, int count, std:
     return subsets;
 }
 
+namespace {
+
+// The surface scores of one subset's predicted mesh (see the top of evaluation.hpp).
+void score_subset_surface(const geom::TriangleMesh& predicted, const geom::TriangleMesh& truth,
+                          const std::vector<geom::Camera>& gt_cameras,
+                          const std::optional<Eigen::Vector3d>& gt_centre, std::size_t samples,
+                          SubsetResult& r) {
+    geom::NormalizeOptions frame;
+    frame.centre = gt_centre;
+    infer::SurfaceScoreOptions so;
+    so.samples = samples;
+    so.thresholds = {0.05, 0.01};
+    const metrics::SurfaceScores sc =
+        infer::score_surface(predicted, truth, geom::normalizing_transform(gt_cameras, frame), so);
+    r.surface = true;
+    r.surface_empty = predicted.faces.empty();
+    r.chamfer_l1 = sc.chamfer_l1;
+    r.hausdorff = sc.hausdorff;
+    r.normal_consistency = sc.normal_consistency;
+    r.f_score_05 = sc.f_scores[0].f;
+    r.f_score_01 = sc.f_scores[1].f;
+}
+
+} // namespace
+
 std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
                                  const std::vector<std::string>& methods,
                                  const std::vector<int>& ns) {
@@ -165,12 +192,34 @@ std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
                 a.rotation_accuracy += r.rotation_accuracy;
                 a.translation_accuracy += r.translation_accuracy;
                 a.centre_accuracy += r.centre_accuracy;
+                if (r.surface) {
+                    ++a.surfaces;
+                    a.empty_surfaces += r.surface_empty ? 1 : 0;
+                    a.normal_consistency += r.normal_consistency;
+                    a.f_score_05 += r.f_score_05;
+                    a.f_score_01 += r.f_score_01;
+                    if (!r.surface_empty) {
+                        a.chamfer_l1 += r.chamfer_l1;
+                        a.hausdorff += r.hausdorff;
+                    }
+                }
             }
             if (a.subsets > 0) {
                 const double k = static_cast<double>(a.subsets);
                 a.rotation_accuracy /= k;
                 a.translation_accuracy /= k;
                 a.centre_accuracy /= k;
+            }
+            if (a.surfaces > 0) {
+                const double k = static_cast<double>(a.surfaces);
+                a.normal_consistency /= k;
+                a.f_score_05 /= k;
+                a.f_score_01 /= k;
+            }
+            if (a.surfaces > a.empty_surfaces) {
+                const double k = static_cast<double>(a.surfaces - a.empty_surfaces);
+                a.chamfer_l1 /= k;
+                a.hausdorff /= k;
             }
             out.push_back(a);
         }
@@ -247,6 +296,9 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.rotation_accuracy = s.rotation_accuracy();
                     r.translation_accuracy = s.translation_accuracy();
                     r.centre_accuracy = s.centre_accuracy();
+                    if (p.mesh && scene.surface)
+                        score_subset_surface(*p.mesh, *scene.surface, gt, scene.centre,
+                                             options.surface_samples, r);
                     failed += r.status == "ok" ? 0 : 1;
                     ++done;
                     result.subsets.push_back(std::move(r));
@@ -264,8 +316,9 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
         }
     }
     result.aggregates = aggregate(result.subsets, result.methods, result.ns);
-    result.notes.push_back("surface metrics (CD-L1, HD, NC, F-score) are for methods that "
-                           "predict a mesh; none of these does, so they are left out");
+    for (PoseSource* m : methods)
+        if (!m->predicts_mesh())
+            result.notes.push_back(m->name() + " predicts no mesh: no surface metrics for it");
     return result;
 }
 

@@ -11,8 +11,13 @@
 //
 // Unregistered views (score_with_failures) are failures, never dropped: a pair with an
 // unregistered view is a rotation miss, an unregistered camera is a translation and an aligned-
-// centre miss, and with fewer than two registered cameras everything misses. Surface metrics are
-// for methods that predict a mesh; none does yet, so there are no surface columns.
+// centre miss, and with fewer than two registered cameras everything misses.
+//
+// Surfaces: a prediction with a mesh, on a scene with a GT surface, is scored by
+// infer::score_surface (the predicted mesh in its own normalised frame against the GT moved into
+// the subset's GT normalised frame, both scaled to fit the GT into [-0.5, 0.5]^3; CD-L1, HD, NC,
+// F@0.05, F@0.01). An empty predicted mesh is a miss: F-scores and NC 0, and it is counted apart
+// from the distance means, which would otherwise be infinite.
 #pragma once
 
 #include "model/eval/pose_sources.hpp"
@@ -71,6 +76,7 @@ struct EvalOptions {
     std::uint64_t seed = 0;
     // Called after each scene and method with a one-line summary (progress on stderr).
     std::function<void(const std::string&)> progress;
+    std::size_t surface_samples = 100000; // per mesh, for the surface metrics
 };
 
 struct SubsetResult {
@@ -82,6 +88,11 @@ struct SubsetResult {
     int registered = 0;
     double rotation_accuracy = 0.0, translation_accuracy = 0.0, centre_accuracy = 0.0;
     double wall_s = 0.0;
+    // Surface scores, when the method predicted a mesh and the scene has a GT surface.
+    bool surface = false;
+    bool surface_empty = false; // the predicted mesh was empty (distances +inf, F 0)
+    double chamfer_l1 = 0.0, hausdorff = 0.0, normal_consistency = 0.0;
+    double f_score_05 = 0.0, f_score_01 = 0.0;
 };
 
 // Means over all subsets of all scenes (each subset weighs the same) for one method and N.
@@ -93,6 +104,12 @@ struct Aggregate {
     int cameras = 0;    // cameras asked for
     int registered = 0; // cameras predicted
     double rotation_accuracy = 0.0, translation_accuracy = 0.0, centre_accuracy = 0.0;
+    // Surfaces: `surfaces` subsets scored, `empty_surfaces` of them with an empty mesh. F-scores
+    // and NC are means over all scored subsets (an empty mesh counts 0); CD-L1 and HD over the
+    // non-empty ones.
+    int surfaces = 0, empty_surfaces = 0;
+    double chamfer_l1 = 0.0, hausdorff = 0.0, normal_consistency = 0.0;
+    double f_score_05 = 0.0, f_score_01 = 0.0;
 };
 
 struct EvalResult {

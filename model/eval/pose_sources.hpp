@@ -6,10 +6,12 @@
 #pragma once
 
 #include "model/geometry/camera.hpp"
+#include "model/geometry/mesh.hpp"
 
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,6 +27,9 @@ struct EvalScene {
     // The ground-truth scene centre of the normalised frame (our renders: the object centre, the
     // origin of the stored scene). nullopt: the least-squares point nearest the GT optical axes.
     std::optional<Eigen::Vector3d> centre = Eigen::Vector3d::Zero();
+    // The ground-truth surface in the world frame, for the surface metrics of sources that
+    // predict a mesh; nullptr: none (the subset gets no surface scores).
+    std::shared_ptr<const geom::TriangleMesh> surface;
 };
 
 // What a pose source returns for one subset: per subset entry a camera or nullopt (not
@@ -35,6 +40,10 @@ struct Prediction {
     std::string status = "ok"; // e.g. "ok", "timed_out", "no_model", "error"
     std::string reason;        // one line when not ok
     double wall_s = 0.0;
+    // The predicted surface in the prediction's normalised frame (its first view at R = I,
+    // t = (0, 0, 1)); nullopt: the source predicts no surface; empty: it predicted one and found
+    // nothing, which scores as a miss.
+    std::optional<geom::TriangleMesh> mesh;
 };
 
 class PoseSource {
@@ -42,6 +51,8 @@ class PoseSource {
     virtual ~PoseSource() = default;
     // The row label of the tables, e.g. "gt-noise:5", "colmap".
     virtual std::string name() const = 0;
+    // Whether predictions carry a mesh (so the evaluation needs the scenes' GT surfaces).
+    virtual bool predicts_mesh() const { return false; }
     // `views` are indices into scene.cameras, in subset order (the first defines the frame);
     // `seed` is fixed per (run seed, scene, N, subset), for sources that draw random numbers.
     virtual Prediction predict(const EvalScene& scene, const std::vector<int>& views,

@@ -3,7 +3,7 @@
 # with SIGKILL between checkpoints resumes from the last one and ends with the same losses, the
 # same log and the same weights as an uninterrupted run; SIGTERM writes a checkpoint and exits 0;
 # a corrupt checkpoint is refused on resume (exit 2, naming the file); the weights serve as
-# `gcray eval --method gcray:WEIGHTS`.
+# `gcray eval --method model:WEIGHTS`, with surface metrics.
 # Usage: train_command.sh <path-to-gcray> <path-to-configs/tiny.toml>
 set -u
 gcray="$1"
@@ -54,9 +54,17 @@ fi
 
 # The trained weights as an eval method (cropped file views -> sampler -> cameras).
 "$gcray" render --out "$tmp/ds" --procedural --seeds 0:2 --views 3 --size 48 >/dev/null 2>&1
-expect 0 "| gcray |" eval --data "$tmp/ds" --method "gcray:$tmp/whole/weights.safetensors" \
-    --views 2:3 --subsets 1 --ddim-steps 5
-expect 2 "missing.safetensors" eval --data "$tmp/ds" --method "gcray:$tmp/missing.safetensors"
+# A run folder names its weights (and its config.json is checked against them); the model's
+# meshes get the surface tables, the floor (no mesh) stays out of them.
+expect 0 "| model:$tmp/whole |" eval --data "$tmp/ds" --method "model:$tmp/whole" --method floor \
+    --views 2:3 --subsets 1 --ddim-steps 5 --mesh-resolution 24 --surface-samples 2000 \
+    --markdown "$tmp/eval.md"
+grep -q "### F-score@0.05" "$tmp/eval.md" || { echo "FAIL: no surface tables"; fail=1; }
+awk '/### F-score@0.05/,/^$/' "$tmp/eval.md" | sed 1d | grep -q '^| floor' &&
+    { echo "FAIL: the floor has a surface row"; fail=1; }
+grep -q "floor predicts no mesh" "$tmp/eval.md" || { echo "FAIL: no note on the floor"; fail=1; }
+expect 2 "missing.safetensors" eval --data "$tmp/ds" --method "model:$tmp/missing.safetensors"
+expect 1 "mesh-resolution" eval --data "$tmp/ds" --method floor --mesh-resolution 3
 
 # SIGTERM: a checkpoint, exit 0, "stopped by signal".
 "$gcray" train "${common[@]}" --steps 100000 --run "$tmp/term" >"$tmp/t.log" 2>&1 &

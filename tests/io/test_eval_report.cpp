@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 
 namespace e = gcray::eval;
@@ -44,7 +46,23 @@ e::EvalResult sample_result() {
     d.rotation_accuracy = 1.0 / 3.0;
     d.translation_accuracy = 0.5;
     d.centre_accuracy = 2.0 / 3.0;
-    r.subsets = {a, b, c, d};
+    // The model row has surfaces: one scored mesh and one empty one (infinite distances).
+    e::SubsetResult m = a;
+    m.method = "model";
+    m.surface = true;
+    m.chamfer_l1 = 0.04;
+    m.hausdorff = 0.2;
+    m.normal_consistency = 0.8;
+    m.f_score_05 = 0.75;
+    m.f_score_01 = 0.25;
+    e::SubsetResult m_empty = m;
+    m_empty.n = 3;
+    m_empty.views = {0, 1, 2};
+    m_empty.surface_empty = true;
+    m_empty.chamfer_l1 = m_empty.hausdorff = std::numeric_limits<double>::infinity();
+    m_empty.normal_consistency = m_empty.f_score_05 = m_empty.f_score_01 = 0.0;
+    r.subsets = {a, b, c, d, m, m_empty};
+    r.methods.push_back("model");
     r.aggregates = e::aggregate(r.subsets, r.methods, r.ns);
     r.notes = {"a note"};
     return r;
@@ -74,6 +92,14 @@ TEST(EvalReport, MarkdownTables) {
     EXPECT_NE(text.find("| colmap | 0.00 | 0.67 |"), std::string::npos) << text; // centre
     EXPECT_NE(text.find("| colmap | 0/2 (1) | 2/3 (0) |"), std::string::npos) << text; // views
     EXPECT_NE(text.find("- a note"), std::string::npos);
+    // Surface tables hold only the methods with surfaces; an N whose only mesh was empty has no
+    // distance mean, while its F-score counts the miss as 0.
+    EXPECT_NE(text.find("### F-score@0.05"), std::string::npos) << text;
+    EXPECT_NE(text.find("| model | 0.75 | 0.00 |"), std::string::npos) << text;
+    EXPECT_NE(text.find("| model | 0.04 | – |"), std::string::npos) << text;
+    EXPECT_NE(text.find("| model | 1 (0) | 1 (1) |"), std::string::npos) << text;
+    const std::size_t f_table = text.find("### F-score@0.05");
+    EXPECT_EQ(text.find("| colmap |", f_table), std::string::npos) << text;
 
     // An N no subset reached shows a dash.
     e::EvalResult r = sample_result();
@@ -107,12 +133,20 @@ TEST(EvalReport, JsonRoundTrip) {
         EXPECT_EQ(back.subsets[i].centre_accuracy, r.subsets[i].centre_accuracy);
         EXPECT_EQ(back.subsets[i].wall_s, r.subsets[i].wall_s);
     }
-    ASSERT_EQ(back.aggregates.size(), 4u);
+    ASSERT_EQ(back.aggregates.size(), 6u);
     EXPECT_EQ(back.aggregates[3].method, "colmap");
     EXPECT_EQ(back.aggregates[3].n, 3);
     EXPECT_EQ(back.aggregates[3].rotation_accuracy, 1.0 / 3.0);
     EXPECT_EQ(back.aggregates[2].failed, 1);
     EXPECT_EQ(back.aggregates[2].cameras, 2);
+    EXPECT_TRUE(back.subsets[4].surface);
+    EXPECT_EQ(back.subsets[4].f_score_05, 0.75);
+    EXPECT_EQ(back.subsets[4].hausdorff, 0.2);
+    EXPECT_TRUE(back.subsets[5].surface_empty);
+    EXPECT_FALSE(std::isfinite(back.subsets[5].chamfer_l1)); // null in the JSON
+    EXPECT_FALSE(back.subsets[0].surface);
+    EXPECT_EQ(back.aggregates[5].surfaces, 1);
+    EXPECT_EQ(back.aggregates[5].empty_surfaces, 1);
     EXPECT_EQ(gcray::io::eval_markdown(back), gcray::io::eval_markdown(r));
     std::filesystem::remove_all(dir);
 }

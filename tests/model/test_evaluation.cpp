@@ -1,9 +1,12 @@
 // The evaluation protocol on cases with known answers: ground truth without noise scores exactly
 // 1 for every metric and N, large noise scores below 1, subsets are deterministic per seed and
 // cover each N, and the unregistered-view rule gives exact hit counts for a source that drops a
-// camera (and equals metrics::pose_scores when none is dropped).
+// camera (and equals metrics::pose_scores when none is dropped), and predicted meshes get the
+// surface scores (a perfect mesh F = 1, an empty one a miss).
 #include "model/eval/evaluation.hpp"
 #include "model/eval/pose_sources.hpp"
+#include "model/geometry/mesh_primitives.hpp"
+#include "model/geometry/normalize.hpp"
 #include "model/geometry/rotation.hpp"
 #include "model/metrics/pose_metrics.hpp"
 #include "model/scenes/camera_sampling.hpp"
@@ -12,6 +15,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <memory>
 #include <set>
 
 namespace e = gcray::eval;
@@ -49,6 +54,33 @@ class DroppingSource : public e::PoseSource {
 
   private:
     std::vector<size_t> drop_;
+};
+
+// Ground truth cameras, and a mesh: the GT surface moved into each subset's normalised frame
+// (a perfect surface), except on odd subsets, which predict an empty mesh.
+class MeshSource : public e::PoseSource {
+  public:
+    std::string name() const override { return "mesh"; }
+    bool predicts_mesh() const override { return true; }
+    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views,
+                          std::uint64_t) override {
+        e::Prediction p;
+        std::vector<Camera> gt;
+        for (const int v : views) {
+            gt.push_back(s.cameras[static_cast<size_t>(v)]);
+            p.cameras.emplace_back(gt.back());
+        }
+        gcray::geom::NormalizeOptions frame;
+        frame.centre = s.centre;
+        p.mesh = (calls_++ % 2 == 1)
+                     ? gcray::geom::TriangleMesh{}
+                     : gcray::geom::transform_mesh(*s.surface,
+                                                   gcray::geom::normalizing_transform(gt, frame));
+        return p;
+    }
+
+  private:
+    int calls_ = 0;
 };
 
 class ThrowingSource : public e::PoseSource {
@@ -229,4 +261,56 @@ TEST(Evaluation, FloorPredictsTheMeanPose) {
         EXPECT_GE(a.rotation_accuracy, 0.0);
         EXPECT_LE(a.rotation_accuracy, 1.0);
     }
+}
+
+// Surfaces: the perfect mesh scores F = 1 and a CD near 0, an empty one is a miss counted apart
+// from the distance means; a source without meshes and a scene without a GT surface get none.
+TEST(Evaluation, SurfaceScoresOfPredictedMeshes) {
+    e::EvalScene s = scene(12, 4);
+    s.surface = std::make_shared<const gcray::geom::TriangleMesh>(
+        gcray::geom::box_mesh(Eigen::Vector3d(0.3, 0.2, 0.25), Eigen::Vector3d(0.05, 0, -0.02)));
+    MeshSource mesh;
+    DroppingSource plain({});
+    e::EvalOptions o;
+    o.n_min = 2;
+    o.n_max = 3;
+    o.subsets = 2;
+    o.surface_samples = 20000;
+    const e::EvalResult r = e::evaluate({s}, {&mesh, &plain}, o);
+    int perfect = 0, empty = 0;
+    for (const e::SubsetResult& x : r.subsets) {
+        if (x.method == "drop") {
+            EXPECT_FALSE(x.surface);
+            continue;
+        }
+        ASSERT_TRUE(x.surface);
+        if (x.surface_empty) {
+            ++empty;
+            EXPECT_EQ(x.f_score_05, 0.0);
+            EXPECT_FALSE(std::isfinite(x.chamfer_l1));
+        } else {
+            ++perfect;
+            EXPECT_DOUBLE_EQ(x.f_score_05, 1.0);
+            EXPECT_LT(x.chamfer_l1, 0.01);
+            EXPECT_GT(x.normal_consistency, 0.95); // sample normals disagree at the edges
+        }
+    }
+    EXPECT_EQ(perfect, 2);
+    EXPECT_EQ(empty, 2);
+    for (const e::Aggregate& a : r.aggregates) {
+        if (a.method == "drop") {
+            EXPECT_EQ(a.surfaces, 0);
+            continue;
+        }
+        EXPECT_EQ(a.surfaces, 2);
+        EXPECT_EQ(a.empty_surfaces, 1);
+        EXPECT_DOUBLE_EQ(a.f_score_05, 0.5); // one perfect, one empty
+        EXPECT_LT(a.chamfer_l1, 0.01);       // over the non-empty one only
+    }
+    // A scene without a GT surface: no surface scores even for a source with meshes.
+    e::EvalScene bare = scene(12, 4);
+    DroppingSource cameras_only({});
+    const e::EvalResult none = e::evaluate({bare}, {&cameras_only}, o);
+    for (const e::SubsetResult& x : none.subsets)
+        EXPECT_FALSE(x.surface);
 }
