@@ -20,7 +20,7 @@ data="${GCRAY_DATA:-/var/tmp/gcray-data}"
 gcray="${GCRAY_BIN:-$root/build/examples/gcray}"
 # The settings the study chose (docs/training.md): the schedule spans what 8 hours reach.
 settings=(--config "$root/configs/default.toml" --data "$data" --train-scenes 30000
-          --steps 50000 --warmup 1000 --validate-every 2500 --seed 0)
+          --steps 50000 --warmup 1000 --validate-every 2500 --seed 0 --lr 1e-3)
 extra=()
 case "$arm" in
   main) ;;
