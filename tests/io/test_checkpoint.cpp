@@ -17,10 +17,20 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// One scratch folder per test process (CTest runs each test as its own process), removed when
+// the process exits so runs leave nothing in the temp directory.
+struct ScratchDir {
+    fs::path path = fs::temp_directory_path() / ("gcray-ckpt-" + std::to_string(::getpid()));
+    ScratchDir() { fs::create_directories(path); }
+    ~ScratchDir() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+};
+
 std::string temp_dir() {
-    const fs::path p = fs::temp_directory_path() / ("gcray-ckpt-" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p.string();
+    static const ScratchDir dir;
+    return dir.path.string();
 }
 
 std::string error_of(const std::function<void()>& f) {
