@@ -26,7 +26,9 @@ namespace {
 const char* kHelp =
     "usage: gcray train --config FILE.toml --run DIR [options]\n"
     "       gcray train --resume DIR [--hours H]\n"
-    "       gcray train --validate DIR   (validate a run's last checkpoint; JSON on stdout)\n\n"
+    "       gcray train --validate DIR   (validate a run's last checkpoint; JSON on stdout)\n"
+    "       gcray train --export DIR --out WEIGHTS_DIR [--f16] [--overwrite]\n"
+    "                                    (a run's EMA weights for shipping, e.g. as weights/)\n\n"
     "Trains the network of FILE.toml (configs/default.toml is the shipped one) on procedural\n"
     "scenes pre-rendered once into --data (rendered on the first run, then reused), and writes\n"
     "into DIR: options.json, config.json, log.jsonl (one JSON object per line: \"train\" every\n"
@@ -59,7 +61,11 @@ const char* kHelp =
     "                       these side by side to use W cores)\n"
     "  --no-sdf-condition   ablation: the denoiser sees zeros instead of F(e(R_t))\n"
     "  --no-surface-loss    ablation: lambda_surf = 0\n"
-    "  --device SEL         OpenCL device (index or name substring)\n\n"
+    "  --device SEL         OpenCL device (index or name substring)\n"
+    "  --export DIR         write the EMA weights of DIR's last checkpoint to --out as\n"
+    "                       weights.safetensors (--f16: half precision, half the size) with\n"
+    "                       config.json, options.json, log.jsonl and curves.png beside them,\n"
+    "                       all or nothing (an existing --out only with --overwrite)\n\n"
     "Exit codes: 0 finished, budget reached or stopped by a signal (checkpoint written),\n"
     "1 usage, 2 bad input (config, data, checkpoint: the message names the file), 3 device.\n";
 
@@ -99,41 +105,81 @@ int validate_run(const std::string& run_dir, const std::string& device) {
     return kExitOk;
 }
 
+// `--export DIR --out OUT`: what `weights/` ships (issue 9 item 9), from the run's last intact
+// checkpoint: the EMA weights, the config they load with, and the run's provenance.
+int export_run(const std::string& run_dir, const std::string& out, bool f16, bool overwrite,
+               const std::string& device) {
+    namespace fs = std::filesystem;
+    const auto checkpoint = io::latest_train_checkpoint(run_dir);
+    if (!checkpoint)
+        throw InvalidArgument(run_dir + ": no checkpoint to export");
+    const std::int64_t step =
+        io::check_train_checkpoint(io::read_safetensors(checkpoint->string())).step;
+    Context ctx(device);
+    const net::ModelConfig config = io::checkpoint_config(checkpoint->string());
+    net::GCRayNet net(ctx, config, net::Limits{1, 1, 1});
+    io::load_trained_weights(ctx, net, checkpoint->string()); // the EMA
+    io::write_folder_atomic(out, overwrite, [&](const fs::path& temp) {
+        io::save_weights(ctx, net, (temp / "weights.safetensors").string(), f16,
+                         {{"step", std::to_string(step)},
+                          {"checkpoint", fs::path(*checkpoint).filename().string()}});
+        io::write_file_atomic((temp / "config.json").string(), net::config_to_json(config));
+        for (const char* name : {"options.json", "log.jsonl", "curves.png"})
+            if (fs::exists(fs::path(run_dir) / name))
+                fs::copy_file(fs::path(run_dir) / name, temp / name);
+    });
+    std::fprintf(stderr, "exported step %lld of %s (EMA, %s) to %s (%.1f MB of weights)\n",
+                 static_cast<long long>(step), run_dir.c_str(), f16 ? "f16" : "f32", out.c_str(),
+                 static_cast<double>(fs::file_size(fs::path(out) / "weights.safetensors")) / 1e6);
+    return kExitOk;
+}
+
 } // namespace
 
 int run_train(const std::vector<std::string>& args) {
-    const Options opt(
-        args, {"help", "no-sdf-condition", "no-surface-loss", "no-textures", "prepare-only"},
-        {"config",
-         "run",
-         "resume",
-         "data",
-         "train-scenes",
-         "val-scenes",
-         "steps",
-         "hours",
-         "batch",
-         "views",
-         "lr",
-         "warmup",
-         "seed",
-         "ema-decay",
-         "validate-every",
-         "val-steps",
-         "checkpoint-minutes",
-         "keep-last",
-         "log-every",
-         "render-size",
-         "prepare-worker",
-         "curriculum",
-         "validate",
-         "device"});
+    const Options opt(args,
+                      {"help", "no-sdf-condition", "no-surface-loss", "no-textures", "prepare-only",
+                       "f16", "overwrite"},
+                      {"config",
+                       "run",
+                       "resume",
+                       "data",
+                       "train-scenes",
+                       "val-scenes",
+                       "steps",
+                       "hours",
+                       "batch",
+                       "views",
+                       "lr",
+                       "warmup",
+                       "seed",
+                       "ema-decay",
+                       "validate-every",
+                       "val-steps",
+                       "checkpoint-minutes",
+                       "keep-last",
+                       "log-every",
+                       "render-size",
+                       "prepare-worker",
+                       "curriculum",
+                       "validate",
+                       "export",
+                       "out",
+                       "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
         return kExitOk;
     }
     if (opt.has("validate"))
         return validate_run(opt.get("validate"), opt.get("device"));
+    if (opt.has("export")) {
+        if (!opt.has("out"))
+            throw UsageError("--export DIR needs --out WEIGHTS_DIR");
+        return export_run(opt.get("export"), opt.get("out"), opt.has("f16"), opt.has("overwrite"),
+                          opt.get("device"));
+    }
+    if (opt.has("out") || opt.has("f16") || opt.has("overwrite"))
+        throw UsageError("--out, --f16 and --overwrite go with --export");
     train::TrainerSetup setup;
     setup.resume = opt.has("resume");
     if (setup.resume == opt.has("run") && !(opt.has("prepare-only") && !setup.resume))

@@ -64,6 +64,23 @@ awk '/### F-score@0.05/,/^$/' "$tmp/eval.md" | sed 1d | grep -q '^| floor' &&
     { echo "FAIL: the floor has a surface row"; fail=1; }
 grep -q "floor predicts no mesh" "$tmp/eval.md" || { echo "FAIL: no note on the floor"; fail=1; }
 expect 2 "missing.safetensors" eval --data "$tmp/ds" --method "model:$tmp/missing.safetensors"
+
+# --export: the shippable folder (EMA weights, f16 when asked, config and provenance beside),
+# refused over an existing folder without --overwrite; eval takes it as a weights folder, and a
+# config.json that is not the weights' own is refused, naming the key.
+expect 0 "exported step" train --export "$tmp/whole" --out "$tmp/shipped" --f16
+for f in weights.safetensors config.json options.json log.jsonl; do
+    [[ -f "$tmp/shipped/$f" ]] || { echo "FAIL: export wrote no $f"; fail=1; }
+done
+[[ $(stat -c %s "$tmp/shipped/weights.safetensors") -lt $(stat -c %s "$tmp/whole/weights.safetensors") ]] ||
+    { echo "FAIL: the f16 export is not smaller than the f32 weights"; fail=1; }
+expect 2 "exists" train --export "$tmp/whole" --out "$tmp/shipped"
+expect 0 "exported step" train --export "$tmp/whole" --out "$tmp/shipped" --overwrite
+expect 1 "needs --out" train --export "$tmp/whole"
+expect 0 "| model:$tmp/shipped |" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2 \
+    --subsets 1 --ddim-steps 2 --mesh-resolution 0
+sed -i 's/"width": *32/"width": 64/' "$tmp/shipped/config.json"
+expect 2 "not the config of" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2
 expect 1 "mesh-resolution" eval --data "$tmp/ds" --method floor --mesh-resolution 3
 
 # SIGTERM: a checkpoint, exit 0, "stopped by signal".
