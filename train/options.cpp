@@ -44,6 +44,9 @@ void visit_fields(Options& o, Visit&& f) {
     f("weight_decay", o.weight_decay);
     f("max_grad_norm", o.max_grad_norm);
     f("ema_decay", o.ema_decay);
+    f("init_from", o.init_from);
+    f("init_step", o.init_step);
+    f("init_time_s", o.init_time_s);
     f("log_every", o.log_every);
     f("validate_every", o.validate_every);
     f("checkpoint_minutes", o.checkpoint_minutes);
@@ -81,6 +84,10 @@ void TrainOptions::validate() const {
     require(min_lr_ratio >= 0 && min_lr_ratio <= 1, "min_lr_ratio must be in [0, 1]");
     require(weight_decay >= 0 && std::isfinite(max_grad_norm), "bad weight_decay/max_grad_norm");
     require(ema_decay >= 0 && ema_decay < 1, "ema_decay must be in [0, 1)");
+    require(init_step >= 0 && init_step < steps && init_time_s >= 0,
+            "init_step must be in [0, steps) and init_time_s >= 0");
+    require(!init_from.empty() || (init_step == 0 && init_time_s == 0),
+            "init_step and init_time_s need init_from");
     require(log_every >= 1 && validate_every >= 0 && keep_last >= 1,
             "log_every and keep_last must be >= 1, validate_every >= 0");
     require(checkpoint_minutes > 0 && hours >= 0, "checkpoint_minutes must be > 0, hours >= 0");

@@ -43,6 +43,13 @@ struct TrainOptions {
     float weight_decay = 0.01f;
     float max_grad_norm = 1.0f;
     float ema_decay = 0.999f; // EMA of the weights, used for validation and shipping
+    // A run that starts from trained weights instead of random ones (a long run whose folder was
+    // lost, continued from the committed weights/): parameters and EMA from init_from, the step
+    // (so the schedule and the data order) from init_step, the training time from init_time_s.
+    // AdamW's moments start at zero and its bias correction counts from init_step.
+    std::string init_from;
+    std::int64_t init_step = 0;
+    double init_time_s = 0;
 
     // Side work.
     int log_every = 25;             // steps per JSON-lines record and progress update

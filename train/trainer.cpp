@@ -133,6 +133,14 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         time_before = state.value("time_s", 0.0);
         out << "resume: " << *resume_from << " (step " << step << ", " << duration_text(time_before)
             << " trained)\n";
+    } else if (!options.init_from.empty()) {
+        io::load_trained_weights(ctx, net, options.init_from);
+        ops::copy(ctx, ema, params);
+        step = options.init_step;
+        time_before = options.init_time_s;
+        out << "init: parameters and EMA from " << options.init_from << " (step " << step << ", "
+            << duration_text(time_before)
+            << " trained); AdamW's moments start at zero (not the original run's)\n";
     }
     RunLog log(run, resume_from ? step : -1);
     const std::string title = config.name + (options.no_sdf_condition ? " no-sdf-condition" : "") +
@@ -239,7 +247,9 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         adam.lr = learning_rate(options, static_cast<int>(step));
         adam.weight_decay = options.weight_decay;
         adam.max_grad_norm = options.max_grad_norm;
-        net.train_step(ctx, s, adam, static_cast<int>(step));
+        // AdamW's bias correction counts its own steps: from init_step when the moments were
+        // started at zero from trained weights.
+        net.train_step(ctx, s, adam, static_cast<int>(step - options.init_step));
         const float decay = std::min(options.ema_decay,
                                      static_cast<float>(1 + step) / static_cast<float>(10 + step));
         ops::axpby(ctx, ema, decay, ema, 1.0f - decay, params);

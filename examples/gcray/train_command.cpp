@@ -13,6 +13,8 @@
 #include "train/trainer.hpp"
 #include "train/validation.hpp"
 
+#include <nlohmann/json.hpp>
+
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -59,6 +61,10 @@ const char* kHelp =
     "  --prepare-only       render the data splits (resumable) and exit; needs no --run\n"
     "  --prepare-worker I/W with --prepare-only: render only shards k = I mod W (run W of\n"
     "                       these side by side to use W cores)\n"
+    "  --init-from WEIGHTS  start from trained weights (a weights file or folder, e.g. the\n"
+    "                       committed weights/, when a run's folder was lost): parameters and\n"
+    "                       EMA from it, the step and training time from its metadata (so the\n"
+    "                       schedule, the data order and --hours go on); AdamW starts afresh\n"
     "  --no-sdf-condition   ablation: the denoiser sees zeros instead of F(e(R_t))\n"
     "  --no-surface-loss    ablation: lambda_surf = 0\n"
     "  --device SEL         OpenCL device (index or name substring)\n"
@@ -113,8 +119,11 @@ int export_run(const std::string& run_dir, const std::string& out, bool f16, boo
     const auto checkpoint = io::latest_train_checkpoint(run_dir);
     if (!checkpoint)
         throw InvalidArgument(run_dir + ": no checkpoint to export");
-    const std::int64_t step =
-        io::check_train_checkpoint(io::read_safetensors(checkpoint->string())).step;
+    const io::TrainCheckpoint ck =
+        io::check_train_checkpoint(io::read_safetensors(checkpoint->string()));
+    const std::int64_t step = ck.step;
+    // The training time so far, for --init-from and the record.
+    const double time_s = nlohmann::json::parse(ck.train_json).value("time_s", 0.0);
     Context ctx(device);
     const net::ModelConfig config = io::checkpoint_config(checkpoint->string());
     net::GCRayNet net(ctx, config, net::Limits{1, 1, 1});
@@ -122,6 +131,7 @@ int export_run(const std::string& run_dir, const std::string& out, bool f16, boo
     io::write_folder_atomic(out, overwrite, [&](const fs::path& temp) {
         io::save_weights(ctx, net, (temp / "weights.safetensors").string(), f16,
                          {{"step", std::to_string(step)},
+                          {"time_s", std::to_string(time_s)},
                           {"checkpoint", fs::path(*checkpoint).filename().string()}});
         io::write_file_atomic((temp / "config.json").string(), net::config_to_json(config));
         for (const char* name : {"options.json", "log.jsonl", "curves.png"})
@@ -165,6 +175,7 @@ int run_train(const std::vector<std::string>& args) {
                        "validate",
                        "export",
                        "out",
+                       "init-from",
                        "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
@@ -186,10 +197,13 @@ int run_train(const std::vector<std::string>& args) {
         throw UsageError("give either --run DIR (a new run) or --resume DIR");
     setup.run_dir = setup.resume ? opt.get("resume") : opt.get("run");
     if (setup.resume) {
-        for (const char* fixed :
-             {"config", "data", "render-size", "no-textures", "prepare-only", "curriculum",
-              "train-scenes", "val-scenes", "steps", "batch", "views", "lr", "warmup", "seed",
-              "ema-decay", "validate-every", "val-steps", "no-sdf-condition", "no-surface-loss"})
+        for (const char* fixed : {"config",          "data",         "render-size",
+                                  "no-textures",     "prepare-only", "curriculum",
+                                  "train-scenes",    "val-scenes",   "steps",
+                                  "batch",           "views",        "lr",
+                                  "warmup",          "seed",         "ema-decay",
+                                  "validate-every",  "val-steps",    "no-sdf-condition",
+                                  "no-surface-loss", "init-from"})
             if (opt.has(fixed))
                 throw UsageError(std::string("--") + fixed +
                                  " cannot change on --resume (the run keeps its options)");
@@ -231,6 +245,18 @@ int run_train(const std::vector<std::string>& args) {
             }
         }
         o.render_size = static_cast<int>(opt.get_int("render-size", o.render_size));
+        if (opt.has("init-from")) {
+            // The step and time the weights were saved at (gcray train writes both).
+            o.init_from = io::trained_weights_file(opt.get("init-from"));
+            const auto meta = io::read_safetensors(o.init_from).metadata();
+            const auto step = meta.find("step");
+            if (step == meta.end())
+                throw InvalidArgument(o.init_from +
+                                      ": no \"step\" in its metadata (not written by gcray train)");
+            o.init_step = std::stoll(step->second);
+            const auto time = meta.find("time_s");
+            o.init_time_s = time == meta.end() ? 0.0 : std::stod(time->second);
+        }
         try {
             o.validate();
         } catch (const InvalidArgument& e) {

@@ -120,5 +120,21 @@ for want in "grey replicated" "16-bit" '"mask": "alpha"' '"mask": "background"';
         { echo "FAIL: reconstruction.json lacks '$want'"; fail=1; }
 done
 
+# The README's main job: the shipped weights (the tree's weights/, found without --weights) on
+# the bundled example, fewer steps and a coarser mesh to be quick; every output is written.
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+example="$here/examples/data/procedural/proc_900000000"
+if [[ -f "$here/weights/weights.safetensors" ]]; then
+    expect 0 "cameras: [0-6] of 6 recovered" reconstruct \
+        "$example"/images/*.png --masks "$example/masks" --truth "$example/cameras.json" \
+        --out "$tmp/shipped" --steps 5 --mesh-resolution 32
+    for f in mesh.ply cameras.json transforms.json preview.png reconstruction.json; do
+        [[ -s "$tmp/shipped/$f" ]] || { echo "FAIL: the shipped model's run wrote no $f"; fail=1; }
+    done
+else
+    echo "FAIL: no shipped weights in $here/weights"
+    fail=1
+fi
+
 [[ $fail -eq 0 ]] && echo "all reconstruct checks passed"
 exit $fail

@@ -79,6 +79,29 @@ expect 0 "exported step" train --export "$tmp/whole" --out "$tmp/shipped" --over
 expect 1 "needs --out" train --export "$tmp/whole"
 expect 0 "| model:$tmp/shipped |" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2 \
     --subsets 1 --ddim-steps 2 --mesh-resolution 0
+# --init-from: a new run from the exported weights goes on at their step (the schedule and the
+# data order continue) and starts where they left off, far below a fresh run's first losses.
+init=("${common[@]}")
+init[${#init[@]}]=--steps; init[${#init[@]}]=340   # the later --steps wins
+expect 0 "init: parameters and EMA from .*(step 300" train "${init[@]}" --run "$tmp/init" \
+    --init-from "$tmp/shipped"
+first_loss() { grep -m1 '"type":"train"' "$1" | sed 's/.*"total":\([0-9.e+-]*\).*/\1/'; }
+last_loss() { grep '"type":"train"' "$1" | tail -1 | sed 's/.*"total":\([0-9.e+-]*\).*/\1/'; }
+first_step() { grep -m1 '"type":"train"' "$1" | sed 's/.*"step":\([0-9]*\).*/\1/'; }
+[[ $(first_step "$tmp/init/log.jsonl") -eq 310 ]] ||
+    { echo "FAIL: the run from weights did not go on at step 300"; fail=1; }
+echo "losses: from weights first $(first_loss "$tmp/init/log.jsonl"); the run they came from" \
+    "first $(first_loss "$tmp/whole/log.jsonl"), last $(last_loss "$tmp/whole/log.jsonl")"
+# Nearer the end of the run the weights came from than its start.
+python3 -c "import sys; a, b, c = map(float, sys.argv[1:]); sys.exit(0 if a < (b + c) / 2 else 1)" \
+    "$(first_loss "$tmp/init/log.jsonl")" "$(first_loss "$tmp/whole/log.jsonl")" \
+    "$(last_loss "$tmp/whole/log.jsonl")" ||
+    { echo "FAIL: the run from weights starts at a fresh run's loss"; fail=1; }
+sed '0,/^width = 32/s//width = 64/' "$config" >"$tmp/wider.toml"   # the encoder 64 wide
+expect 2 "encoder" train "${init[@]}" --config "$tmp/wider.toml" --run "$tmp/init2" \
+    --init-from "$tmp/shipped"
+expect 1 "cannot change on --resume" train --resume "$tmp/init" --init-from "$tmp/shipped"
+
 sed -i 's/"width": *32/"width": 64/' "$tmp/shipped/config.json"
 expect 2 "not the config of" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2
 expect 1 "mesh-resolution" eval --data "$tmp/ds" --method floor --mesh-resolution 3
