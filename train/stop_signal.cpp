@@ -20,6 +20,10 @@ extern "C" void on_stop_signal(int sig) {
 void install_stop_handlers() {
     std::signal(SIGINT, on_stop_signal);
     std::signal(SIGTERM, on_stop_signal);
+    // A run piped through `tee` (scripts/long-run.sh) must outlive the pipe: when a session's end
+    // stops the pipeline, a write to the closed pipe would otherwise kill it by SIGPIPE before
+    // its SIGTERM checkpoint. Ignored, the write fails, and the log files and checkpoints go on.
+    std::signal(SIGPIPE, SIG_IGN);
 }
 
 bool stop_requested() {

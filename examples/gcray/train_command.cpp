@@ -15,6 +15,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -147,6 +148,10 @@ int export_run(const std::string& run_dir, const std::string& out, bool f16, boo
 } // namespace
 
 int run_train(const std::vector<std::string>& args) {
+    // Output may go through a pipe that dies first (`... | tee log` stopped at a session's end):
+    // ignore SIGPIPE from the start, so messages before the training loop cannot kill the run
+    // either (train::install_stop_handlers does the same for the loop).
+    std::signal(SIGPIPE, SIG_IGN);
     const Options opt(args,
                       {"help", "no-sdf-condition", "no-surface-loss", "no-textures", "prepare-only",
                        "f16", "overwrite"},
