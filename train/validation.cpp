@@ -79,6 +79,26 @@ std::vector<int> validation_views(const data::TrainingScene& scene, int n) {
     return data::random_views(scene.views, n, rng);
 }
 
+namespace {
+
+// The example of a scene's validation subset of n views: the validation, the floor and the
+// image-blind loss all score these same subsets.
+data::Example validation_example(const data::TrainingScene& scene, int n,
+                                 const data::ExampleOptions& options) {
+    scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
+    return data::make_example(scene, validation_views(scene, n), options, rng);
+}
+
+// Example options for uses that read only the cameras or rays: the fewest SDF samples.
+data::ExampleOptions fewest_samples() {
+    data::ExampleOptions eo;
+    eo.sdf_near = eo.eik_near = 1;
+    eo.sdf_uniform = eo.eik_uniform = 0;
+    return eo;
+}
+
+} // namespace
+
 ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<data::TrainingScene>& scenes,
                           const std::vector<geom::TriangleMesh>& surface,
@@ -109,9 +129,7 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                 std::min(scenes.size() - first, static_cast<std::size_t>(max_b));
             std::vector<data::Example> examples;
             for (std::size_t k = 0; k < count; ++k) {
-                const data::TrainingScene& scene = scenes[first + k];
-                scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
-                examples.push_back(data::make_example(scene, validation_views(scene, n), eo, rng));
+                examples.push_back(validation_example(scenes[first + k], n, eo));
             }
             // Held-out losses at fixed timesteps and noise: a smoother signal than accuracies
             // early in a run (and the one that shows over- or under-fitting).
@@ -218,12 +236,7 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
         v.n = n;
         RotationTally tally;
         for (const data::TrainingScene& scene : scenes) {
-            const std::vector<int> views = validation_views(scene, n);
-            scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
-            data::ExampleOptions eo; // only the cameras are used: the fewest samples
-            eo.sdf_near = eo.eik_near = 1;
-            eo.sdf_uniform = eo.eik_uniform = 0;
-            const data::Example ex = data::make_example(scene, views, eo, rng);
+            const data::Example ex = validation_example(scene, n, fewest_samples());
             eval::EvalScene es;
             es.cameras = ex.cameras; // only sizes and K are read
             std::vector<int> order(static_cast<std::size_t>(n));
@@ -256,18 +269,13 @@ BlindLoss blind_loss_diff(const std::vector<data::TrainingScene>& scenes, int n)
     const int L = scenes.front().rays_per_view();
     const std::size_t cells = static_cast<std::size_t>(2 * L) * 7;
     std::vector<double> sum(cells, 0.0), sum_sq(cells, 0.0), count(cells, 0.0);
-    data::ExampleOptions eo; // only the rays are used: the fewest samples
-    eo.sdf_near = eo.eik_near = 1;
-    eo.sdf_uniform = eo.eik_uniform = 0;
+    const std::size_t per_view = static_cast<std::size_t>(L);
     for (const data::TrainingScene& scene : scenes) {
-        scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
-        const data::Example ex = data::make_example(scene, validation_views(scene, n), eo, rng);
+        const data::Example ex = validation_example(scene, n, fewest_samples());
         for (std::size_t i = 0; i < ex.rays.size(); ++i) {
-            const std::size_t token = i / 7, view = token / static_cast<std::size_t>(L);
-            const std::size_t cell = ((view == 0 ? 0 : static_cast<std::size_t>(L)) +
-                                      token % static_cast<std::size_t>(L)) *
-                                         7 +
-                                     i % 7;
+            const std::size_t token = i / 7, view = token / per_view;
+            const std::size_t position = (view == 0 ? 0 : per_view) + token % per_view;
+            const std::size_t cell = position * 7 + i % 7;
             sum[cell] += ex.rays[i];
             sum_sq[cell] += static_cast<double>(ex.rays[i]) * ex.rays[i];
             count[cell] += 1;

@@ -137,14 +137,13 @@ class ModelMethod : public eval::PoseSource {
         if (m.mesh_resolution > 0)
             grid_ = std::make_unique<infer::SdfGridEvaluator>(ctx_, m.mesh_resolution,
                                                               net_.config().triplane.bound);
-        const int ddim_steps = m.ddim_steps;
         data::CropSettings crop;
         crop.out_size = net_.config().image_size;
         infer::ModelPoseSourceOptions o;
         o.label = m.label;
         o.sampler.kind =
-            ddim_steps > 0 ? diffusion::SamplerKind::ddim : diffusion::SamplerKind::ddpm;
-        o.sampler.steps = ddim_steps;
+            m.ddim_steps > 0 ? diffusion::SamplerKind::ddim : diffusion::SamplerKind::ddpm;
+        o.sampler.steps = m.ddim_steps;
         source_ =
             std::make_unique<infer::ModelPoseSource>(ctx_, net_, io::file_view_preparer(crop), o);
     }

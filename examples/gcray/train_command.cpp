@@ -251,16 +251,21 @@ int run_train(const std::vector<std::string>& args) {
         }
         o.render_size = static_cast<int>(opt.get_int("render-size", o.render_size));
         if (opt.has("init-from")) {
-            // The step and time the weights were saved at (gcray train writes both).
+            // The step the weights were saved at (every gcray train weights file has it) and
+            // the training time (--export adds it; a run's own weights.safetensors lacks it).
             o.init_from = io::trained_weights_file(opt.get("init-from"));
             const auto meta = io::read_safetensors(o.init_from).metadata();
             const auto step = meta.find("step");
-            if (step == meta.end())
-                throw InvalidArgument(o.init_from +
-                                      ": no \"step\" in its metadata (not written by gcray train)");
-            o.init_step = std::stoll(step->second);
             const auto time = meta.find("time_s");
-            o.init_time_s = time == meta.end() ? 0.0 : std::stod(time->second);
+            try {
+                if (step == meta.end())
+                    throw std::invalid_argument("no step");
+                o.init_step = std::stoll(step->second);
+                o.init_time_s = time == meta.end() ? 0.0 : std::stod(time->second);
+            } catch (const std::exception&) {
+                throw InvalidArgument(o.init_from + ": no readable \"step\" (and \"time_s\") in "
+                                                    "its metadata (not written by gcray train)");
+            }
         }
         try {
             o.validate();

@@ -296,8 +296,11 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.rotation_accuracy = s.rotation_accuracy();
                     r.translation_accuracy = s.translation_accuracy();
                     r.centre_accuracy = s.centre_accuracy();
-                    if (p.mesh && scene.surface)
-                        score_subset_surface(*p.mesh, *scene.surface, gt, scene.centre,
+                    // A method with meshes whose prediction failed or threw scores an empty
+                    // mesh: a miss, never a subset dropped from its surface means.
+                    if (scene.surface && (p.mesh || method->predicts_mesh()))
+                        score_subset_surface(p.mesh ? *p.mesh : geom::TriangleMesh{},
+                                             *scene.surface, gt, scene.centre,
                                              options.surface_samples, r);
                     failed += r.status == "ok" ? 0 : 1;
                     ++done;

@@ -17,7 +17,8 @@
 // infer::score_surface (the predicted mesh in its own normalised frame against the GT moved into
 // the subset's GT normalised frame, both scaled to fit the GT into [-0.5, 0.5]^3; CD-L1, HD, NC,
 // F@0.05, F@0.01). An empty predicted mesh is a miss: F-scores and NC 0, and it is counted apart
-// from the distance means, which would otherwise be infinite.
+// from the distance means, which would otherwise be infinite. A source that predicts meshes but
+// failed or threw on a subset scores as an empty mesh there.
 #pragma once
 
 #include "model/eval/pose_sources.hpp"

@@ -307,6 +307,18 @@ TEST(Evaluation, SurfaceScoresOfPredictedMeshes) {
         EXPECT_DOUBLE_EQ(a.f_score_05, 0.5); // one perfect, one empty
         EXPECT_LT(a.chamfer_l1, 0.01);       // over the non-empty one only
     }
+    // A source with meshes that throws: its subsets are surface misses, not dropped.
+    struct ThrowingMeshSource : ThrowingSource {
+        bool predicts_mesh() const override { return true; }
+    } throws;
+    const e::EvalResult failed = e::evaluate({s}, {&throws}, o);
+    for (const e::SubsetResult& x : failed.subsets) {
+        EXPECT_TRUE(x.surface);
+        EXPECT_TRUE(x.surface_empty);
+        EXPECT_EQ(x.f_score_05, 0.0);
+    }
+    EXPECT_EQ(failed.aggregates[0].surfaces, 2);
+    EXPECT_EQ(failed.aggregates[0].empty_surfaces, 2);
     // A scene without a GT surface: no surface scores even for a source with meshes.
     e::EvalScene bare = scene(12, 4);
     DroppingSource cameras_only({});
