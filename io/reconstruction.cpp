@@ -114,7 +114,12 @@ Reconstruction reconstruct(Context& ctx, net::GCRayNet& net,
     r.reasons = got.reasons;
 
     clock.begin("sdf_grid");
-    const std::vector<float> sdf = grid.evaluate(ctx, net, net::BatchSize{1, N, 1, 1}, 0);
+    const net::BatchSize one{1, N, 1, 1};
+    const std::vector<float> sdf =
+        options.dense_sdf ? grid.evaluate(ctx, net, one, 0)
+                          : grid.evaluate_near_surface(ctx, net, one, 0, {}, &r.sdf_stats);
+    if (options.dense_sdf)
+        r.sdf_stats.evaluated = r.sdf_stats.exact = sdf.size();
     clock.begin("marching_cubes");
     r.mesh = marching_cubes(sdf, grid.resolution(), grid.bound());
     r.mesh_resolution = grid.resolution();

@@ -12,6 +12,7 @@
 #include "model/geometry/camera.hpp"
 #include "model/geometry/mesh.hpp"
 #include "model/infer/model_pose_source.hpp"
+#include "model/infer/near_surface_lattice.hpp"
 #include "model/net/gcray_net.hpp"
 
 #include <Eigen/Core>
@@ -51,6 +52,10 @@ struct ReconstructOptions {
     std::vector<Eigen::Matrix3d> intrinsics;
     int mesh_resolution = 128; // G of the G^3 SDF lattice
     double mesh_bound = 0.0;   // the lattice covers [-L, L]^3; 0: the triplane's bound
+    // Evaluate the SDF at every lattice point. Off (the default), only near its zero level set
+    // (infer::near_surface_lattice): the same mesh where |grad F| <= 2, at about a third of
+    // the network evaluations.
+    bool dense_sdf = false;
 };
 
 struct StageTime {
@@ -67,6 +72,7 @@ struct Reconstruction {
     geom::TriangleMesh mesh;          // the SDF's zero level set, normalised frame (may be empty)
     int mesh_resolution = 0;
     double mesh_bound = 0.0;
+    infer::NearSurfaceStats sdf_stats; // network evaluations of the SDF lattice
     std::vector<StageTime> stages;
 };
 

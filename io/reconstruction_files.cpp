@@ -96,7 +96,8 @@ void write_reconstruction(Context& ctx, const fs::path& out, bool overwrite,
                        {"vertices", r.mesh.vertices.size()},
                        {"faces", r.mesh.faces.size()},
                        {"resolution", r.mesh_resolution},
-                       {"bound", r.mesh_bound}};
+                       {"bound", r.mesh_bound},
+                       {"sdf_evaluations", r.sdf_stats.evaluated}};
     summary["seconds"] = stages_json(record.extra_stages, r.stages);
     ojson settings = ojson::object();
     for (const auto& [k, v] : record.settings)

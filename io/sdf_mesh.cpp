@@ -8,7 +8,8 @@ namespace gcray::io {
 
 geom::TriangleMesh sdf_mesh(Context& ctx, infer::SdfGridEvaluator& grid, net::GCRayNet& net,
                             const net::BatchSize& s, int scene_b) {
-    return marching_cubes(grid.evaluate(ctx, net, s, scene_b), grid.resolution(), grid.bound());
+    return marching_cubes(grid.evaluate_near_surface(ctx, net, s, scene_b), grid.resolution(),
+                          grid.bound());
 }
 
 geom::TriangleMesh procedural_mesh(const scenes::ProceduralObject& object, int resolution,

@@ -17,7 +17,8 @@ namespace gcray::io {
 
 // The zero level set of scene_b's SDF on the evaluator's lattice (normalised frame), for the
 // planes of the network's last encode at batch size s. Empty when the SDF does not cross zero
-// inside the lattice's cube.
+// inside the lattice's cube. The field is evaluated near its surface only
+// (SdfGridEvaluator::evaluate_near_surface): the dense lattice's mesh where |grad F| <= 2.
 geom::TriangleMesh sdf_mesh(Context& ctx, infer::SdfGridEvaluator& grid, net::GCRayNet& net,
                             const net::BatchSize& s, int scene_b);
 

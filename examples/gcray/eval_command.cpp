@@ -55,6 +55,9 @@ const char* kHelp =
     "                             no surface metrics)\n"
     "  --surface-samples K        points sampled per mesh for the surface metrics (default\n"
     "                             100000)\n"
+    "  --surface-subsets K        surface metrics on the first K subsets of each scene and N\n"
+    "                             only (default 0: every subset; a mesh costs several\n"
+    "                             sampler runs to score)\n"
     "  --device SEL               OpenCL device of the model\n"
     "  --views A:B                N from A to B inclusive (default 2:8; N > a scene's views is\n"
     "                             skipped for it)\n"
@@ -231,7 +234,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     const Options opt(args, {"help", "json"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
                        "colmap-threads", "device", "ddim-steps", "mesh-resolution",
-                       "surface-samples"});
+                       "surface-samples", "surface-subsets"});
     if (!opt.has("data"))
         throw UsageError("--data DIR is required");
     if (method_specs.empty())
@@ -274,6 +277,10 @@ int run_eval(const std::vector<std::string>& raw_args) {
     if (samples < 100 || samples > 10000000)
         throw UsageError("--surface-samples needs 100 .. 10000000");
     options.surface_samples = static_cast<std::size_t>(samples);
+    const long surface_subsets = opt.get_int("surface-subsets", 0);
+    if (surface_subsets < 0 || surface_subsets > 1000)
+        throw UsageError("--surface-subsets needs 0 (every subset) .. 1000");
+    options.surface_subsets = static_cast<int>(surface_subsets);
 
     std::vector<std::unique_ptr<eval::PoseSource>> owned;
     std::vector<eval::PoseSource*> methods;

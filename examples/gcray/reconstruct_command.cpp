@@ -35,9 +35,9 @@ namespace fs = std::filesystem;
 const char* kHelp =
     "usage: gcray reconstruct IMAGE IMAGE [IMAGE ...] --out DIR [--masks DIR] [--weights PATH]\n"
     "                         [--steps K] [--seed S] [--focal F | --intrinsics FILE]\n"
-    "                         [--mesh-resolution G] [--background-tolerance T] [--overwrite]\n"
-    "                         [--truth cameras.json] [--device SEL] [--profile trace.json]\n"
-    "                         [--json]\n\n"
+    "                         [--mesh-resolution G] [--dense-sdf] [--background-tolerance T]\n"
+    "                         [--overwrite] [--truth cameras.json] [--device SEL]\n"
+    "                         [--profile trace.json] [--json]\n\n"
     "Recovers the cameras of 2 to 8 unposed photos of one object and its surface. Each photo is\n"
     "cut to a square around the object's mask (15% margin) and resampled to the model's 64x64;\n"
     "the SDF-conditioned ray diffusion samples every patch's ray, cameras are fitted to the rays\n"
@@ -58,6 +58,8 @@ const char* kHelp =
     "  --intrinsics FILE      known K per photo: a cameras.json whose entries name the photos'\n"
     "                         file names (only K is used)\n"
     "  --mesh-resolution G    the SDF lattice for marching cubes (default 128)\n"
+    "  --dense-sdf            evaluate the SDF at every lattice point (default: only near its\n"
+    "                         surface, the same mesh where |grad SDF| <= 2, about 3x faster)\n"
     "  --background-tolerance T  0..255 colour difference of the background rule (default 24)\n"
     "  --overwrite            replace an existing --out folder\n"
     "  --truth FILE           known cameras (a cameras.json naming the photos' file names):\n"
@@ -68,7 +70,7 @@ const char* kHelp =
     "Cameras are in the frame of the first photo (R = I, at distance 1 from the object centre).\n"
     "Exit codes: 0 ok, 1 usage, 2 bad input (naming the file; nothing is written), 3 device.\n";
 
-const std::vector<std::string> kFlags = {"overwrite", "json", "help"};
+const std::vector<std::string> kFlags = {"overwrite", "json", "help", "dense-sdf"};
 const std::vector<std::string> kValued = {"out",
                                           "masks",
                                           "weights",
@@ -243,6 +245,7 @@ int run_reconstruct(const std::vector<std::string>& raw) {
     io::ReconstructOptions ro;
     ro.intrinsics = known_intrinsics(opt, photos);
     ro.mesh_resolution = static_cast<int>(resolution);
+    ro.dense_sdf = opt.has("dense-sdf");
     ro.sampler.kind = steps > 0 ? diffusion::SamplerKind::ddim : diffusion::SamplerKind::ddpm;
     ro.sampler.steps = static_cast<int>(steps);
     ro.sampler.seed = static_cast<std::uint64_t>(opt.get_int("seed", 0));

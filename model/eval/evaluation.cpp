@@ -237,6 +237,8 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                               std::to_string(options.n_max) + " (need 2 <= min <= max)");
     if (options.subsets < 1)
         throw InvalidArgument("evaluate: the subset count must be at least 1");
+    if (options.surface_subsets < 0)
+        throw InvalidArgument("evaluate: the surface subset count must be 0 (all) or more");
 
     EvalResult result;
     result.subsets_per_n = options.subsets;
@@ -298,7 +300,9 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.centre_accuracy = s.centre_accuracy();
                     // A method with meshes whose prediction failed or threw scores an empty
                     // mesh: a miss, never a subset dropped from its surface means.
-                    if (scene.surface && (p.mesh || method->predicts_mesh()))
+                    const bool score_surface = options.surface_subsets == 0 ||
+                                               static_cast<int>(k) < options.surface_subsets;
+                    if (score_surface && scene.surface && (p.mesh || method->predicts_mesh()))
                         score_subset_surface(p.mesh ? *p.mesh : geom::TriangleMesh{},
                                              *scene.surface, gt, scene.centre,
                                              options.surface_samples, r);
@@ -319,9 +323,16 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
         }
     }
     result.aggregates = aggregate(result.subsets, result.methods, result.ns);
-    for (PoseSource* m : methods)
+    bool any_mesh = false;
+    for (PoseSource* m : methods) {
+        any_mesh = any_mesh || m->predicts_mesh();
         if (!m->predicts_mesh())
             result.notes.push_back(m->name() + " predicts no mesh: no surface metrics for it");
+    }
+    if (any_mesh && options.surface_subsets > 0 && options.surface_subsets < options.subsets)
+        result.notes.push_back("surface metrics on the first " +
+                               std::to_string(options.surface_subsets) +
+                               " subset(s) of each scene and N (subset 0 = views 0..N-1)");
     return result;
 }
 

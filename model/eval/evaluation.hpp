@@ -78,6 +78,10 @@ struct EvalOptions {
     // Called after each scene and method with a one-line summary (progress on stderr).
     std::function<void(const std::string&)> progress;
     std::size_t surface_samples = 100000; // per mesh, for the surface metrics
+    // Surface metrics on the first K subsets of each scene and N only (0: on every subset).
+    // Scoring a mesh costs several times a DDIM sampler run, and the surface of one subset says
+    // about as much as five; the pose metrics always cover every subset.
+    int surface_subsets = 0;
 };
 
 struct SubsetResult {

@@ -4,6 +4,7 @@
 #include "runtime/error.hpp"
 #include "runtime/ops/sdf.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -32,20 +33,60 @@ SdfGridEvaluator::SdfGridEvaluator(Context& ctx, int resolution, double bound)
     grid_ = ctx.tensor({G, G, G}, DType::f32, "infer.sdf_grid");
 }
 
-void SdfGridEvaluator::evaluate(Context& ctx, net::GCRayNet& net, const net::BatchSize& s,
-                                int scene_b, std::vector<float>& values) {
+Tensor SdfGridEvaluator::scene_planes(net::GCRayNet& net, const net::BatchSize& s,
+                                      int scene_b) const {
     if (scene_b < 0 || scene_b >= s.B)
         throw InvalidArgument("SdfGridEvaluator: scene " + std::to_string(scene_b) +
                               " of a batch of " + std::to_string(s.B));
     const Tensor planes = net.planes(s);
     const std::size_t per_scene = planes.numel() / static_cast<std::size_t>(s.B);
-    const Tensor scene =
-        planes.slice(static_cast<std::size_t>(scene_b) * per_scene,
-                     {1, planes.dim(1), planes.dim(2), planes.dim(3), planes.dim(4)});
+    return planes.slice(static_cast<std::size_t>(scene_b) * per_scene,
+                        {1, planes.dim(1), planes.dim(2), planes.dim(3), planes.dim(4)});
+}
+
+void SdfGridEvaluator::evaluate(Context& ctx, net::GCRayNet& net, const net::BatchSize& s,
+                                int scene_b, std::vector<float>& values) {
+    const Tensor scene = scene_planes(net, s, scene_b);
     ops::sdf_grid(ctx, net.sdf().desc(1), grid_, scene, net.sdf().params(), resolution_,
                   static_cast<float>(bound_));
     values.resize(grid_.numel());
     ctx.read(grid_, values.data(), values.size() * sizeof(float));
+}
+
+std::vector<float> SdfGridEvaluator::evaluate_near_surface(Context& ctx, net::GCRayNet& net,
+                                                           const net::BatchSize& s, int scene_b,
+                                                           const NearSurfaceOptions& options,
+                                                           NearSurfaceStats* stats) {
+    const Tensor scene = scene_planes(net, s, scene_b);
+    const int G = resolution_;
+    const float L = static_cast<float>(bound_);
+    // The lattice coordinates exactly as the sdf_grid kernel rounds them: fma(i, step, -L).
+    const float step = 2.f * L / static_cast<float>(G - 1);
+    std::vector<float> xyz;
+    const auto evaluate_points = [&](const std::vector<std::uint32_t>& indices,
+                                     std::vector<float>& out) {
+        const std::size_t n = indices.size();
+        if (n > capacity_) {
+            capacity_ = std::max(n, capacity_ * 2);
+            points_ = ctx.tensor({static_cast<std::int64_t>(capacity_), 3}, DType::f32,
+                                 "infer.sdf_points");
+            values_ =
+                ctx.tensor({static_cast<std::int64_t>(capacity_)}, DType::f32, "infer.sdf_values");
+        }
+        xyz.resize(3 * n);
+        const std::uint32_t g = static_cast<std::uint32_t>(G);
+        for (std::size_t k = 0; k < n; ++k) {
+            const std::uint32_t i = indices[k];
+            xyz[3 * k + 0] = std::fma(static_cast<float>(i % g), step, -L);
+            xyz[3 * k + 1] = std::fma(static_cast<float>((i / g) % g), step, -L);
+            xyz[3 * k + 2] = std::fma(static_cast<float>(i / (g * g)), step, -L);
+        }
+        ctx.write(points_, xyz.data(), xyz.size() * sizeof(float));
+        ops::sdf_forward(ctx, net.sdf().desc(1), values_, nullptr, points_, scene,
+                         net.sdf().params(), static_cast<int>(n));
+        ctx.read(values_, out.data(), n * sizeof(float));
+    };
+    return near_surface_lattice(G, static_cast<double>(step), evaluate_points, options, stats);
 }
 
 std::vector<float> SdfGridEvaluator::evaluate(Context& ctx, net::GCRayNet& net,

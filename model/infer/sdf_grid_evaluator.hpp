@@ -4,6 +4,7 @@
 // device grid for its resolution, allocated once, so a loop over scenes allocates nothing.
 #pragma once
 
+#include "model/infer/near_surface_lattice.hpp"
 #include "model/net/gcray_net.hpp"
 #include "runtime/context.hpp"
 #include "runtime/tensor.hpp"
@@ -32,10 +33,23 @@ class SdfGridEvaluator {
     void evaluate(Context& ctx, net::GCRayNet& net, const net::BatchSize& s, int scene_b,
                   std::vector<float>& values);
 
+    // The same lattice for marching cubes only (near_surface_lattice.hpp): the field is evaluated
+    // near its zero level set, through ops::sdf_forward at the lattice's own coordinates, so the
+    // values it computes are bit-identical to evaluate()'s; elsewhere a block's one value stands
+    // for its points. Same mesh as evaluate()'s wherever |grad F| <= options.lipschitz.
+    std::vector<float> evaluate_near_surface(Context& ctx, net::GCRayNet& net,
+                                             const net::BatchSize& s, int scene_b,
+                                             const NearSurfaceOptions& options = {},
+                                             NearSurfaceStats* stats = nullptr);
+
   private:
+    Tensor scene_planes(net::GCRayNet& net, const net::BatchSize& s, int scene_b) const;
+
     int resolution_;
     double bound_;
-    Tensor grid_; // [G, G, G]
+    Tensor grid_;              // [G, G, G]
+    Tensor points_, values_;   // near-surface passes: [capacity, 3] and [capacity]
+    std::size_t capacity_ = 0; // points the two hold
 };
 
 // One grid without keeping an evaluator (allocates its device grid each call).

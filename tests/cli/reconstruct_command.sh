@@ -131,6 +131,21 @@ if [[ -f "$here/weights/weights.safetensors" ]]; then
     for f in mesh.ply cameras.json transforms.json preview.png reconstruction.json; do
         [[ -s "$tmp/shipped/$f" ]] || { echo "FAIL: the shipped model's run wrote no $f"; fail=1; }
     done
+    # The near-surface SDF lattice (the default) gives the dense lattice's mesh, byte for byte,
+    # with the trained field at the README's 128^3, in fewer evaluations.
+    for mode in near dense; do
+        extra=()
+        [[ $mode == dense ]] && extra=(--dense-sdf)
+        expect 0 "mesh:" reconstruct "$example"/images/*.png --masks "$example/masks" \
+            --out "$tmp/lattice-$mode" --steps 5 "${extra[@]}"
+    done
+    cmp -s "$tmp/lattice-near/mesh.ply" "$tmp/lattice-dense/mesh.ply" ||
+        { echo "FAIL: the near-surface lattice's mesh differs from the dense one"; fail=1; }
+    evaluations() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['mesh']['sdf_evaluations'])" "$1"; }
+    near=$(evaluations "$tmp/lattice-near/reconstruction.json")
+    dense=$(evaluations "$tmp/lattice-dense/reconstruction.json")
+    [[ $dense -eq 2097152 && $near -lt $((dense / 2)) ]] ||
+        { echo "FAIL: SDF evaluations near $near, dense $dense (want 128^3 and under half)"; fail=1; }
 else
     echo "FAIL: no shipped weights in $here/weights"
     fail=1

@@ -319,6 +319,28 @@ TEST(Evaluation, SurfaceScoresOfPredictedMeshes) {
     }
     EXPECT_EQ(failed.aggregates[0].surfaces, 2);
     EXPECT_EQ(failed.aggregates[0].empty_surfaces, 2);
+    // --surface-subsets 1: subset 0 of each N is scored (the perfect mesh: calls alternate), the
+    // other is not; poses still cover both; a note says so.
+    e::EvalOptions first = o;
+    first.surface_subsets = 1;
+    MeshSource fresh;
+    const e::EvalResult limited = e::evaluate({s}, {&fresh}, first);
+    ASSERT_EQ(limited.subsets.size(), 4u);
+    for (const e::SubsetResult& x : limited.subsets) {
+        EXPECT_EQ(x.surface, x.subset == 0);
+        EXPECT_FALSE(x.surface_empty);
+    }
+    for (const e::Aggregate& a : limited.aggregates) {
+        EXPECT_EQ(a.subsets, 2);
+        EXPECT_EQ(a.surfaces, 1);
+        EXPECT_DOUBLE_EQ(a.f_score_05, 1.0);
+    }
+    bool noted = false;
+    for (const std::string& note : limited.notes)
+        noted = noted || note.find("first 1 subset") != std::string::npos;
+    EXPECT_TRUE(noted);
+    first.surface_subsets = -1;
+    EXPECT_THROW(e::evaluate({s}, {&fresh}, first), gcray::InvalidArgument);
     // A scene without a GT surface: no surface scores even for a source with meshes.
     e::EvalScene bare = scene(12, 4);
     DroppingSource cameras_only({});

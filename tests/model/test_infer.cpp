@@ -222,6 +222,19 @@ TEST(InferSdfGrid, MatchesThePointKernelForOneSceneOfABatch) {
     const std::vector<float> both = download(ctx, g);
     EXPECT_TRUE(bit_identical(whole, std::vector<float>(both.begin(), both.begin() + 125)));
 
+    // Near-surface mode refining every block (no Lipschitz bound holds below 1e30) evaluates
+    // every lattice point through the point kernel: the dense values, bit for bit.
+    infer::NearSurfaceOptions everywhere;
+    everywhere.lipschitz = 1e30;
+    everywhere.block_sizes = {4, 2}; // blocks cut at the 9^3 lattice's end
+    infer::NearSurfaceStats stats;
+    const std::vector<float> near =
+        grid.evaluate_near_surface(ctx, t.net, s, 1, everywhere, &stats);
+    EXPECT_TRUE(bit_identical(near, got));
+    EXPECT_EQ(stats.exact, n);
+    EXPECT_EQ(stats.passes, 3);
+    EXPECT_THROW(grid.evaluate_near_surface(ctx, t.net, s, 2), InvalidArgument);
+
     EXPECT_THROW(grid.evaluate(ctx, t.net, s, 2), InvalidArgument);
     EXPECT_THROW(infer::SdfGridEvaluator(ctx, 1, 1.0), InvalidArgument);
     EXPECT_THROW(infer::SdfGridEvaluator(ctx, 9, 0.0), InvalidArgument);
