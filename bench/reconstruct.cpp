@@ -1,10 +1,11 @@
 // bench_reconstruct: `gcray reconstruct` stage by stage (issue 10; DESIGN.md section 8) at N = 2,
 // 6, 8 photos of a rendered textured procedural object (256x256 PNGs on disk, with masks): read
 // and crop, the network's set-up, the encoder, the denoising steps, rays -> cameras, the SDF
-// lattice, marching cubes, and writing the output folder (preview included). Median seconds over
-// --reps repetitions per stage, the total against the issue's 3 s target (6 photos, 100 steps,
-// 128^3), and beside it the peer in the same run: COLMAP (CPU SIFT, exhaustive matching, mapper)
-// on the same photos, which is what a user would otherwise run for the poses alone.
+// lattice (near its surface; the dense lattice beside it), marching cubes, and writing the output
+// folder (preview included). Median seconds over --reps repetitions per stage, the total against
+// the issue's 3 s target (6 photos, 100 steps, 128^3), and beside it the peer in the same run:
+// COLMAP (CPU SIFT, exhaustive matching, mapper) on the same photos, which is what a user would
+// otherwise run for the poses alone.
 #include "bench/support/bench_util.hpp"
 #include "io/checkpoint.hpp"
 #include "io/colmap_runner.hpp"
@@ -12,6 +13,7 @@
 #include "io/image_io.hpp"
 #include "io/reconstruction.hpp"
 #include "io/reconstruction_files.hpp"
+#include "model/infer/sdf_grid_evaluator.hpp"
 #include "model/net/config.hpp"
 #include "model/render/renderer.hpp"
 #include "model/scenes/camera_sampling.hpp"
@@ -126,11 +128,11 @@ int main(int argc, char** argv) {
         all.push_back({(work / name).string(), (work / "masks" / name).string()});
     }
 
-    Csv csv(opt.csv, "N,steps,mesh,read_s,encode_s,denoise_s,cameras_s,sdf_grid_s,march_s,write_s,"
-                     "total_s,setup_s,colmap_s,colmap_registered");
-    std::printf("\n%-3s %10s %10s %10s %12s %10s %10s %10s %10s %10s | %10s %s\n", "N", "read+crop",
-                "encoder", "denoise", "per step", "cameras", "sdf_grid", "march", "write", "total",
-                "colmap", "(colmap registered)");
+    Csv csv(opt.csv, "N,steps,mesh,read_s,encode_s,denoise_s,cameras_s,sdf_grid_s,sdf_evaluations,"
+                     "march_s,write_s,total_s,setup_s,dense_sdf_grid_s,colmap_s,colmap_registered");
+    std::printf("\n%-3s %10s %10s %10s %12s %10s %10s %9s %10s %10s %10s | %10s %10s %s\n", "N",
+                "read+crop", "encoder", "denoise", "per step", "cameras", "sdf_grid", "(evals)",
+                "march", "write", "total", "dense sdf", "colmap", "(colmap registered)");
     for (const int n : views) {
         if (n < 2 || n > config.max_views || n > 8)
             continue;
@@ -143,6 +145,9 @@ int main(int argc, char** argv) {
         ro.sampler.steps = ddim;
         ro.mesh_resolution = resolution;
         const int steps = ddim > 0 ? ddim : config.diffusion.steps;
+        infer::SdfGridEvaluator dense(ctx, resolution, config.triplane.bound);
+        std::vector<float> dense_values;
+        std::size_t evaluations = 0;
         for (int rep = 0; rep < opt.warmup + opt.reps; ++rep) {
             auto t0 = std::chrono::steady_clock::now();
             const std::vector<io::PreparedPhoto> prepared = io::prepare_photos(photos, crop);
@@ -162,6 +167,11 @@ int main(int argc, char** argv) {
             t0 = std::chrono::steady_clock::now();
             io::write_reconstruction(ctx, work / "out", true, prepared, r, {});
             const double write_s = since(t0);
+            // The peer of the near-surface lattice: every lattice point, on the planes the run
+            // left in the network (not part of the total).
+            t0 = std::chrono::steady_clock::now();
+            dense.evaluate(ctx, net, net::BatchSize{1, n, 1, 1}, 0, dense_values);
+            const double dense_s = since(t0);
             if (rep < opt.warmup)
                 continue;
             std::map<std::string, double> stage;
@@ -174,6 +184,8 @@ int main(int argc, char** argv) {
             t["sdf_grid"].push_back(stage["sdf_grid"]);
             t["march"].push_back(stage["marching_cubes"]);
             t["write"].push_back(write_s);
+            t["dense"].push_back(dense_s);
+            evaluations = r.sdf_stats.evaluated;
             t["total"].push_back(read_s + stage["sample"] + stage["cameras"] + stage["sdf_grid"] +
                                  stage["marching_cubes"] + write_s);
         }
@@ -191,20 +203,24 @@ int main(int argc, char** argv) {
             registered = c.registered();
         }
         const double denoise = median(t["denoise"]);
-        std::printf("%-3d %10.3f %10.3f %10.3f %12.4f %10.3f %10.3f %10.3f %10.3f %10.3f | %10.2f "
-                    "(%d of %d)\n",
-                    n, median(t["read"]), median(t["encode"]), denoise, denoise / steps,
-                    median(t["cameras"]), median(t["sdf_grid"]), median(t["march"]),
-                    median(t["write"]), median(t["total"]), colmap_s, registered, n);
+        std::printf(
+            "%-3d %10.3f %10.3f %10.3f %12.4f %10.3f %10.3f %9zu %10.3f %10.3f %10.3f | %10.3f "
+            "%10.2f (%d of %d)\n",
+            n, median(t["read"]), median(t["encode"]), denoise, denoise / steps,
+            median(t["cameras"]), median(t["sdf_grid"]), evaluations, median(t["march"]),
+            median(t["write"]), median(t["total"]), median(t["dense"]), colmap_s, registered, n);
         csv.row({std::to_string(n), std::to_string(steps), std::to_string(resolution),
                  fmt(median(t["read"]), 4), fmt(median(t["encode"]), 4), fmt(denoise, 4),
                  fmt(median(t["cameras"]), 4), fmt(median(t["sdf_grid"]), 4),
-                 fmt(median(t["march"]), 4), fmt(median(t["write"]), 4), fmt(median(t["total"]), 4),
-                 fmt(setup_s, 4), fmt(colmap_s, 3), std::to_string(registered)});
+                 std::to_string(evaluations), fmt(median(t["march"]), 4),
+                 fmt(median(t["write"]), 4), fmt(median(t["total"]), 4), fmt(setup_s, 4),
+                 fmt(median(t["dense"]), 4), fmt(colmap_s, 3), std::to_string(registered)});
     }
     std::printf("\ntotal = read+crop + encoder + denoise + cameras + sdf_grid + march + write; the "
                 "target (issue 10) is <= 3 s at N = 6 with 100 steps and 128^3, set-up (%.3f s "
-                "here) included. COLMAP: wall time for poses only, default settings.\n",
+                "here) included. sdf_grid evaluates the SDF near its surface (evals: network "
+                "evaluations of the lattice); dense sdf: every lattice point, the peer, not in the "
+                "total. COLMAP: wall time for poses only, default settings.\n",
                 setup_s);
     std::error_code ec;
     fs::remove_all(work, ec);

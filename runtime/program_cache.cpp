@@ -29,7 +29,11 @@ DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
     else if (m == "off")
         p.enabled = false;
     else
-        p.enabled = !(device.is_pocl() || device.is_nvidia());
+        // PoCL's own cache (POCL_CACHE_DIR) still re-reads and links each program's LLVM
+        // bitcode on clBuildProgram from source; loading gcray's binary skips that. Measured on
+        // the README's reconstruct (6 photos, DDIM 1, AMD EPYC 2 cores, training beside it):
+        // device set-up 0.27 -> 0.11 s and the first sampler step 1.0 -> 0.2 s.
+        p.enabled = !device.is_nvidia();
     if (const char* dir = std::getenv("GCRAY_CACHE_DIR"); dir && *dir)
         p.directory = dir;
     else if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg)

@@ -15,9 +15,10 @@ namespace gcray {
 struct DiskCachePolicy {
     bool enabled = false;
     std::string directory;
-    // From the environment: GCRAY_PROGRAM_CACHE=on|off|auto (auto: off for PoCL, which has
-    // POCL_CACHE_DIR, and NVIDIA, which has its compute cache; on elsewhere) and GCRAY_CACHE_DIR
-    // (default $XDG_CACHE_HOME/gcray or ~/.cache/gcray).
+    // From the environment: GCRAY_PROGRAM_CACHE=on|off|auto (auto: off for NVIDIA, which has
+    // its compute cache; on elsewhere, PoCL included: its POCL_CACHE_DIR keeps compiled kernels
+    // but a build from source still links the program's bitcode) and GCRAY_CACHE_DIR (default
+    // $XDG_CACHE_HOME/gcray or ~/.cache/gcray).
     static DiskCachePolicy from_environment(const DeviceInfo& device);
 };
 

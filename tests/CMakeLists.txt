@@ -17,7 +17,8 @@ target_precompile_headers(gcray_test_support PRIVATE <gtest/gtest.h> <vector> <s
                           <cmath> <cstdint> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
 
 # PoCL compiles kernels with LLVM; keeping its cache in the build tree makes reruns fast.
-set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache" "POCL_MAX_PTHREAD_COUNT=2")
+set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache"
+                   "GCRAY_CACHE_DIR=${CMAKE_BINARY_DIR}/gcray-cache" "POCL_MAX_PTHREAD_COUNT=2")
 
 # gcray_add_test(<name> <sources...>): one executable, each TEST registered with CTest.
 function(gcray_add_test name)

@@ -41,7 +41,7 @@ TEST(Programs, SecondRequestIsServedFromMemory) {
     Context& ctx = test::context();
     const std::string src = "__kernel void k(__global float* x) { x[get_global_id(0)] = V; }";
     // The first request builds, or loads the binary an earlier run left where the on-disk cache
-    // is on (devices other than PoCL and NVIDIA), so either count may be the one that grows.
+    // is on (every device but NVIDIA), so either count may be the one that grows.
     auto fetches = [&] { return ctx.programs().builds() + ctx.programs().disk_hits(); };
     const std::size_t before = fetches();
     const cl_program a = ctx.programs().get_source("memo", src, {"-DV=3.0f"})();
