@@ -44,9 +44,15 @@ else
   "$gcray" train "${settings[@]}" "${extra[@]}" --run "$run" --hours "$hours" 2>&1 |
     tee -a "$console"
 fi
-# Budget reached or schedule finished (not a SIGTERM): keep this point.
+# Budget reached or schedule finished (not a SIGTERM): keep this point. A run stopped before
+# its budget exits 3, so that a chain of runs stops with it:
+#   nohup bash -c 'scripts/long-run.sh main 8 && scripts/long-run.sh nosdf 2 &&
+#                  scripts/long-run.sh nosurf 2' >> /var/tmp/gcray-runs/long/chain.log 2>&1 &
 if tail -3 "$console" | grep -q "time budget reached\|finished at step"; then
   last=$(ls "$run/checkpoints" | grep '^step_' | sort | tail -1)
   cp "$run/checkpoints/$last" "$run/at-${hours}h.safetensors"
   echo "long-run: kept $run/at-${hours}h.safetensors"
+else
+  echo "long-run: $arm stopped before its ${hours} h budget (resume with the same command)"
+  exit 3
 fi
