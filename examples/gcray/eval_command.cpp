@@ -32,11 +32,15 @@ namespace fs = std::filesystem;
 const char* kHelp =
     "usage: gcray eval --data DIR --method M [--method M ...] [--views A:B] [--subsets K]\n"
     "                  [--seed S] [--out FILE.json] [--markdown FILE.md] [--colmap-timeout S]\n"
-    "                  [--colmap-threads T] [--colmap-mapper-arg A ...] [--json]\n\n"
+    "                  [--colmap-threads T] [--colmap-mapper-arg A ...] [--json]\n"
+    "       gcray eval --merge A.json --merge B.json [...] [--out FILE.json] [--markdown FILE.md]\n"
+    "                  [--json]\n\n"
     "Scores pose sources on the scenes listed in DIR/dataset.json (gcray render's layout):\n"
     "for each scene and each N in A..B, K ordered view subsets (subset 0 = views 0..N-1,\n"
     "the others seeded shuffles; the first view of a subset defines the normalised frame).\n"
-    "Prints one Markdown table per metric (rows = methods, columns = N) on stdout.\n\n"
+    "Prints one Markdown table per metric (rows = methods, columns = N) on stdout.\n"
+    "--merge joins the --out reports of separate runs of the same protocol (same scenes, N,\n"
+    "subsets and seed; each method once) into one, e.g. one method per batch job.\n\n"
     "  --method gt-noise[:SIGMA]  ground truth with noise: each rotation turned by SIGMA degrees\n"
     "                             about a random axis, each centre moved by\n"
     "                             SIGMA*pi/180 * N(0, I) in the normalised frame (camera 0 at\n"
@@ -220,6 +224,18 @@ eval::EvalScene load_eval_scene(const fs::path& folder, bool surface) {
     return s;
 }
 
+// --out, --markdown, and the tables (or --json) on stdout.
+void write_reports(const Options& opt, const eval::EvalResult& result) {
+    if (opt.has("out"))
+        io::write_eval_json(opt.get("out"), result);
+    if (opt.has("markdown"))
+        io::write_eval_markdown(opt.get("markdown"), result);
+    if (opt.has("json"))
+        std::fputs(io::eval_json(result).c_str(), stdout);
+    else
+        std::fputs(io::eval_markdown(result).c_str(), stdout);
+}
+
 } // namespace
 
 int run_eval(const std::vector<std::string>& raw_args) {
@@ -230,11 +246,24 @@ int run_eval(const std::vector<std::string>& raw_args) {
             return kExitOk;
         }
     const std::vector<std::string> method_specs = take_repeated(args, "method", false);
+    const std::vector<std::string> merge = take_repeated(args, "merge", false);
     const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
     const Options opt(args, {"help", "json"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
                        "colmap-threads", "device", "ddim-steps", "mesh-resolution",
                        "surface-samples", "surface-subsets"});
+    if (!merge.empty()) {
+        if (!method_specs.empty() || opt.has("data"))
+            throw UsageError("--merge combines finished reports: no --data or --method with it");
+        std::vector<eval::EvalResult> parts;
+        for (const std::string& file : merge)
+            parts.push_back(io::read_eval_json(file));
+        const eval::EvalResult result = eval::merge_results(parts, merge);
+        write_reports(opt, result);
+        std::fprintf(stderr, "eval: merged %zu reports, %zu methods\n", parts.size(),
+                     result.methods.size());
+        return kExitOk;
+    }
     if (!opt.has("data"))
         throw UsageError("--data DIR is required");
     if (method_specs.empty())
@@ -307,14 +336,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-    if (opt.has("out"))
-        io::write_eval_json(opt.get("out"), result);
-    if (opt.has("markdown"))
-        io::write_eval_markdown(opt.get("markdown"), result);
-    if (opt.has("json"))
-        std::fputs(io::eval_json(result).c_str(), stdout);
-    else
-        std::fputs(io::eval_markdown(result).c_str(), stdout);
+    write_reports(opt, result);
     std::fprintf(stderr, "eval: %zu scenes, %zu methods, %zu subsets scored in %.1f s\n",
                  scenes.size(), methods.size(), result.subsets.size(), seconds);
     return kExitOk;

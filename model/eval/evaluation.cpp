@@ -336,4 +336,46 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
     return result;
 }
 
+EvalResult merge_results(const std::vector<EvalResult>& parts,
+                         const std::vector<std::string>& names) {
+    if (parts.empty())
+        throw InvalidArgument("merge_results: no reports");
+    if (names.size() != parts.size())
+        throw InvalidArgument("merge_results: " + std::to_string(names.size()) + " names for " +
+                              std::to_string(parts.size()) + " reports");
+    EvalResult m;
+    const EvalResult& first = parts.front();
+    m.ns = first.ns;
+    m.scenes = first.scenes;
+    m.subsets_per_n = first.subsets_per_n;
+    m.seed = first.seed;
+    for (std::size_t i = 0; i < parts.size(); ++i) {
+        const EvalResult& p = parts[i];
+        const std::string against = " than " + names.front();
+        if (p.scenes != first.scenes)
+            throw InvalidArgument(names[i] + ": other scenes" + against);
+        if (p.ns != first.ns)
+            throw InvalidArgument(names[i] + ": other N" + against);
+        if (p.subsets_per_n != first.subsets_per_n)
+            throw InvalidArgument(names[i] + ": " + std::to_string(p.subsets_per_n) +
+                                  " subsets per N against " + std::to_string(first.subsets_per_n) +
+                                  " in " + names.front());
+        if (p.seed != first.seed)
+            throw InvalidArgument(names[i] + ": seed " + std::to_string(p.seed) + " against " +
+                                  std::to_string(first.seed) + " in " + names.front());
+        for (const std::string& method : p.methods) {
+            if (std::find(m.methods.begin(), m.methods.end(), method) != m.methods.end())
+                throw InvalidArgument(names[i] + ": method " + method +
+                                      " is in an earlier report too");
+            m.methods.push_back(method);
+        }
+        m.subsets.insert(m.subsets.end(), p.subsets.begin(), p.subsets.end());
+        for (const std::string& note : p.notes)
+            if (std::find(m.notes.begin(), m.notes.end(), note) == m.notes.end())
+                m.notes.push_back(note);
+    }
+    m.aggregates = aggregate(m.subsets, m.methods, m.ns);
+    return m;
+}
+
 } // namespace gcray::eval

@@ -134,6 +134,13 @@ struct EvalResult {
 EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<PoseSource*>& methods,
                     const EvalOptions& options);
 
+// Reports of the same protocol run apart (one method per batch job, or a method added later)
+// as one: the methods in the order given, their subsets, aggregates recomputed, notes once each.
+// Throws InvalidArgument, naming the report (`names`, e.g. the files), unless every part has the
+// same scenes, N, subsets per N and seed, and no method appears twice.
+EvalResult merge_results(const std::vector<EvalResult>& parts,
+                         const std::vector<std::string>& names);
+
 // The per-(method, N) means of `subsets`, in methods x ns order.
 std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
                                  const std::vector<std::string>& methods,

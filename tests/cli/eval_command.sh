@@ -2,7 +2,8 @@
 # Checks `gcray eval`: --help, an unknown method (exit 1), a missing dataset (exit 2, naming
 # dataset.json), and a small end-to-end run on two rendered scenes (N 2:3, 2 subsets, gt-noise)
 # that prints the tables with exact ones for the noiseless source and writes JSON and Markdown;
-# --colmap-mapper-arg reaching a (fake) colmap's mapper.
+# --merge of two separate runs equal to the joint run, and its refusals; --colmap-mapper-arg
+# reaching a (fake) colmap's mapper.
 # Usage: eval_command.sh <path-to-gcray>
 set -u
 gcray="$1"
@@ -40,6 +41,26 @@ grep -q '"format": "gcray.eval"' "$tmp/r.json" || { echo "FAIL: no JSON report";
     { echo "FAIL: expected 2 scenes x 2 N x 2 subsets x 2 methods = 16 subsets"; fail=1; }
 "$gcray" eval --data "$data" --method gt-noise --views 2 --subsets 1 --json 2>/dev/null |
     grep -q '"aggregates"' || { echo "FAIL: --json"; fail=1; }
+
+# --merge: the two methods run apart and merged print the joint run's tables; a report of
+# another protocol, a method twice and --merge with --method are refused.
+for m in gt-noise gt-noise:20; do
+    "$gcray" eval --data "$data" --method "$m" --views 2:3 --subsets 2 --out "$tmp/part-$m.json" \
+        >/dev/null 2>&1 || { echo "FAIL: eval --method $m"; fail=1; }
+done
+merged=$("$gcray" eval --merge "$tmp/part-gt-noise.json" --merge "$tmp/part-gt-noise:20.json" \
+    --out "$tmp/merged.json" 2>"$tmp/err")
+[[ "$merged" == "$out" ]] || { echo "FAIL: merged tables differ from the joint run's:
+$merged"; fail=1; }
+[[ -s "$tmp/merged.json" ]] || { echo "FAIL: --merge wrote no --out"; fail=1; }
+"$gcray" eval --data "$data" --method floor --views 2:3 --subsets 1 --out "$tmp/one.json" \
+    >/dev/null 2>&1 || { echo "FAIL: eval floor"; fail=1; }
+expect 2 "one.json: 1 subsets per N against 2" eval --merge "$tmp/part-gt-noise.json" \
+    --merge "$tmp/one.json"
+expect 2 "is in an earlier report too" eval --merge "$tmp/part-gt-noise.json" \
+    --merge "$tmp/part-gt-noise.json"
+expect 1 "no --data or --method" eval --merge "$tmp/one.json" --method floor
+expect 2 "missing.json" eval --merge "$tmp/missing.json"
 
 # --colmap-mapper-arg words reach `colmap mapper` in order (a fake colmap on PATH records its
 # calls and builds no model, so every subset is a miss, not an error).

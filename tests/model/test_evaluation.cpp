@@ -231,6 +231,50 @@ TEST(Evaluation, DroppingSourceGivesExactAggregates) {
     }
 }
 
+// Two methods run apart and merged give the joint run's aggregates; reports of another protocol
+// or with a method twice are refused, naming the report.
+TEST(Evaluation, MergedReportsEqualTheJointRun) {
+    const std::vector<e::EvalScene> scenes{scene(3, 6), scene(4, 6)};
+    const e::EvalOptions o{2, 5, 2, 9, {}};
+    e::GtNoisePoseSource noisy(e::parse_gt_noise("20"));
+    DroppingSource drop({1});
+    const e::EvalResult joint = e::evaluate(scenes, {&noisy, &drop}, o);
+    const e::EvalResult a = e::evaluate(scenes, {&noisy}, o), b = e::evaluate(scenes, {&drop}, o);
+    const e::EvalResult m = e::merge_results({a, b}, {"a.json", "b.json"});
+    EXPECT_EQ(m.methods, joint.methods);
+    EXPECT_EQ(m.subsets.size(), joint.subsets.size());
+    ASSERT_EQ(m.aggregates.size(), joint.aggregates.size());
+    for (std::size_t i = 0; i < m.aggregates.size(); ++i) {
+        const e::Aggregate &x = m.aggregates[i], &y = joint.aggregates[i];
+        EXPECT_EQ(x.method, y.method);
+        EXPECT_EQ(x.n, y.n);
+        EXPECT_EQ(x.subsets, y.subsets);
+        EXPECT_EQ(x.registered, y.registered);
+        EXPECT_DOUBLE_EQ(x.rotation_accuracy, y.rotation_accuracy);
+        EXPECT_DOUBLE_EQ(x.translation_accuracy, y.translation_accuracy);
+        EXPECT_DOUBLE_EQ(x.centre_accuracy, y.centre_accuracy);
+    }
+    EXPECT_GT(m.aggregates[0].rotation_accuracy, 0.0); // the noisy rows are not all zero
+    EXPECT_LT(m.aggregates[0].rotation_accuracy, 1.0);
+
+    const auto refused = [](const std::vector<e::EvalResult>& parts, const std::string& want) {
+        try {
+            e::merge_results(parts, {"a.json", "b.json"});
+        } catch (const gcray::InvalidArgument& err) {
+            return std::string(err.what()).find(want) != std::string::npos;
+        }
+        return false;
+    };
+    EXPECT_TRUE(refused({a, a}, "b.json: method gt-noise:20"));
+    e::EvalOptions other_seed = o;
+    other_seed.seed = 10;
+    EXPECT_TRUE(refused({a, e::evaluate(scenes, {&drop}, other_seed)}, "b.json: seed 10"));
+    EXPECT_TRUE(refused({a, e::evaluate({scenes[0]}, {&drop}, o)}, "b.json: other scenes"));
+    e::EvalOptions fewer_n = o;
+    fewer_n.n_max = 4;
+    EXPECT_TRUE(refused({a, e::evaluate(scenes, {&drop}, fewer_n)}, "b.json: other N"));
+}
+
 TEST(Evaluation, ThrowingSourceIsAFailedSubsetNotACrash) {
     ThrowingSource bad;
     const e::EvalResult r = e::evaluate({scene(9, 3)}, {&bad}, {2, 3, 1, 0, {}});
