@@ -71,6 +71,8 @@ const char* kHelp =
     "  --markdown FILE            the tables also to FILE\n"
     "  --colmap-timeout S         wall-clock limit per COLMAP step in seconds (default 300)\n"
     "  --colmap-threads T         COLMAP threads (default 2)\n"
+    "  --colmap-single-camera     one camera shared by all views (default: one per view, as\n"
+    "                             gcray render's rigs draw a field of view per view)\n"
     "  --colmap-mapper-arg A      pass A on to `colmap mapper` (repeat it, one word each, e.g.\n"
     "                             --colmap-mapper-arg --Mapper.init_min_num_inliers\n"
     "                             --colmap-mapper-arg 15)\n"
@@ -248,7 +250,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     const std::vector<std::string> method_specs = take_repeated(args, "method", false);
     const std::vector<std::string> merge = take_repeated(args, "merge", false);
     const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
-    const Options opt(args, {"help", "json"},
+    const Options opt(args, {"help", "json", "colmap-single-camera"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
                        "colmap-threads", "device", "ddim-steps", "mesh-resolution",
                        "surface-samples", "surface-subsets"});
@@ -291,6 +293,9 @@ int run_eval(const std::vector<std::string>& raw_args) {
         throw UsageError("--colmap-threads needs 1 .. 256");
     colmap.num_threads = static_cast<int>(threads);
     colmap.mapper_args = mapper_args;
+    // gcray render's rigs draw a field of view per view, so by default COLMAP estimates one
+    // camera per image, as for photos of unknown zoom; one shared camera would be a wrong model.
+    colmap.single_camera = opt.has("colmap-single-camera");
 
     ModelMethodOptions model;
     model.device = opt.get("device");

@@ -74,6 +74,14 @@ rc=$?
 grep -q "^mapper .*--Mapper.init_min_num_inliers 15" "$tmp/colmap-calls" ||
     { echo "FAIL: mapper args not passed: $(cat "$tmp/colmap-calls" 2>&1)"; fail=1; }
 grep -qF -- "| colmap | 0.000 |" <<<"$out" || { echo "FAIL: colmap misses not scored: $out"; fail=1; }
+# One camera per view by default (the rigs' fields of view differ), one shared on request.
+grep -q "^feature_extractor .*--ImageReader.single_camera 0" "$tmp/colmap-calls" ||
+    { echo "FAIL: COLMAP should get one camera per view by default"; fail=1; }
+rm -f "$tmp/colmap-calls"
+PATH="$tmp/bin:$PATH" "$gcray" eval --data "$data" --method colmap --views 2 --subsets 1 \
+    --colmap-single-camera >/dev/null 2>&1
+grep -q "^feature_extractor .*--ImageReader.single_camera 1" "$tmp/colmap-calls" ||
+    { echo "FAIL: --colmap-single-camera did not reach COLMAP"; fail=1; }
 expect 1 "colmap-mapper-arg needs a value" eval --data "$data" --method colmap --colmap-mapper-arg
 
 # A scene whose cameras.json is damaged is named.
