@@ -298,10 +298,10 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.rotation_accuracy = s.rotation_accuracy();
                     r.translation_accuracy = s.translation_accuracy();
                     r.centre_accuracy = s.centre_accuracy();
-                    // A method with meshes whose prediction failed or threw scores an empty
-                    // mesh: a miss, never a subset dropped from its surface means.
                     const bool score_surface = options.surface_subsets == 0 ||
                                                static_cast<int>(k) < options.surface_subsets;
+                    // A method with meshes whose prediction failed or threw scores an empty
+                    // mesh: a miss, never a subset dropped from its surface means.
                     if (score_surface && scene.surface && (p.mesh || method->predicts_mesh()))
                         score_subset_surface(p.mesh ? *p.mesh : geom::TriangleMesh{},
                                              *scene.surface, gt, scene.centre,

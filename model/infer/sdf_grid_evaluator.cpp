@@ -30,7 +30,6 @@ SdfGridEvaluator::SdfGridEvaluator(Context& ctx, int resolution, double bound)
                               " MiB) exceeds the device's largest "
                               "buffer (" +
                               std::to_string(ctx.device().max_alloc_bytes >> 20) + " MiB)");
-    grid_ = ctx.tensor({G, G, G}, DType::f32, "infer.sdf_grid");
 }
 
 Tensor SdfGridEvaluator::scene_planes(net::GCRayNet& net, const net::BatchSize& s,
@@ -47,6 +46,10 @@ Tensor SdfGridEvaluator::scene_planes(net::GCRayNet& net, const net::BatchSize& 
 void SdfGridEvaluator::evaluate(Context& ctx, net::GCRayNet& net, const net::BatchSize& s,
                                 int scene_b, std::vector<float>& values) {
     const Tensor scene = scene_planes(net, s, scene_b);
+    if (!grid_) { // on first use: the near-surface mode never needs the whole lattice on device
+        const std::int64_t G = resolution_;
+        grid_ = ctx.tensor({G, G, G}, DType::f32, "infer.sdf_grid");
+    }
     ops::sdf_grid(ctx, net.sdf().desc(1), grid_, scene, net.sdf().params(), resolution_,
                   static_cast<float>(bound_));
     values.resize(grid_.numel());

@@ -1,7 +1,8 @@
 // The network's SDF on a G^3 lattice (DESIGN.md section 8: "SDF grid (64-256^3, on the SDF
 // kernel)"), for marching cubes (io/sdf_mesh.hpp) and for grid metrics in validation: the planes
 // of one scene of the last encode, through ops::sdf_grid on the device. The evaluator owns one
-// device grid for its resolution, allocated once, so a loop over scenes allocates nothing.
+// device grid for its resolution, allocated at its first use, so a loop over scenes allocates
+// nothing after the first.
 #pragma once
 
 #include "model/infer/near_surface_lattice.hpp"
@@ -47,7 +48,7 @@ class SdfGridEvaluator {
 
     int resolution_;
     double bound_;
-    Tensor grid_;              // [G, G, G]
+    Tensor grid_;              // [G, G, G], made by the first evaluate()
     Tensor points_, values_;   // near-surface passes: [capacity, 3] and [capacity]
     std::size_t capacity_ = 0; // points the two hold
 };
