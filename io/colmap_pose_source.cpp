@@ -8,7 +8,8 @@
 namespace gcray::io {
 
 eval::Prediction ColmapPoseSource::predict(const eval::EvalScene& scene,
-                                           const std::vector<int>& views, std::uint64_t) {
+                                           const std::vector<int>& views, std::uint64_t,
+                                           bool /*want_mesh*/) {
     if (scene.images.size() != scene.cameras.size())
         throw InvalidArgument("colmap: scene " + scene.name + " has no image files");
     std::vector<int> sorted = views;

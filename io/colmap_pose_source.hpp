@@ -21,7 +21,7 @@ class ColmapPoseSource : public eval::PoseSource {
     std::string name() const override { return "colmap"; }
     // Throws InvalidArgument when the scene has no image paths.
     eval::Prediction predict(const eval::EvalScene& scene, const std::vector<int>& views,
-                             std::uint64_t seed) override;
+                             std::uint64_t seed, bool want_mesh) override;
     int runs() const { return runs_; } // COLMAP runs made (not cached)
 
   private:

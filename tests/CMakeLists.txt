@@ -124,6 +124,8 @@ if(TARGET gcray_train)
     gcray_add_test(train_${stem} ${src})
     target_link_libraries(train_${stem} PRIVATE gcray_train)
   endforeach()
+  # The diagnosis runs the shipped weights (weights/), whose rays give cameras.
+  target_compile_definitions(train_test_diagnosis PRIVATE GCRAY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 
 # The network against the independent PyTorch reference (tests/reference/): gcray dumps a case,

@@ -79,25 +79,20 @@ std::vector<int> validation_views(const data::TrainingScene& scene, int n) {
     return data::random_views(scene.views, n, rng);
 }
 
-namespace {
-
-// The example of a scene's validation subset of n views: the validation, the floor and the
-// image-blind loss all score these same subsets.
+// The validation, the floor, the image-blind loss and the diagnosis all score these same
+// subsets.
 data::Example validation_example(const data::TrainingScene& scene, int n,
                                  const data::ExampleOptions& options) {
     scenes::SplitMix64 rng(scenes::derive_seed(scene.seed, 7));
     return data::make_example(scene, validation_views(scene, n), options, rng);
 }
 
-// Example options for uses that read only the cameras or rays: the fewest SDF samples.
 data::ExampleOptions fewest_samples() {
     data::ExampleOptions eo;
     eo.sdf_near = eo.eik_near = 1;
     eo.sdf_uniform = eo.eik_uniform = 0;
     return eo;
 }
-
-} // namespace
 
 ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<data::TrainingScene>& scenes,
@@ -225,6 +220,17 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
     return record;
 }
 
+eval::PartialScores floor_example_scores(eval::FloorPoseSource& floor, const data::Example& ex) {
+    eval::EvalScene es;
+    es.cameras = ex.cameras; // only sizes and K are read
+    std::vector<int> order(static_cast<std::size_t>(ex.views));
+    for (int i = 0; i < ex.views; ++i)
+        order[static_cast<std::size_t>(i)] = i;
+    const eval::Prediction p = floor.predict(es, order, 0, false);
+    return eval::score_with_failures(p.cameras, ex.cameras,
+                                     ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+}
+
 ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const TrainOptions& options,
                        int max_views) {
     eval::FloorPoseSource floor;
@@ -236,15 +242,8 @@ ValRecord floor_scores(const std::vector<data::TrainingScene>& scenes, const Tra
         v.n = n;
         RotationTally tally;
         for (const data::TrainingScene& scene : scenes) {
-            const data::Example ex = validation_example(scene, n, fewest_samples());
-            eval::EvalScene es;
-            es.cameras = ex.cameras; // only sizes and K are read
-            std::vector<int> order(static_cast<std::size_t>(n));
-            for (int i = 0; i < n; ++i)
-                order[static_cast<std::size_t>(i)] = i;
-            const eval::Prediction p = floor.predict(es, order, 0);
-            const eval::PartialScores sc = eval::score_with_failures(
-                p.cameras, ex.cameras, ex.to_normalized.apply(Eigen::Vector3d::Zero()));
+            const eval::PartialScores sc =
+                floor_example_scores(floor, validation_example(scene, n, fewest_samples()));
             tally.add(sc);
             v.rotation += sc.rotation_accuracy();
             v.translation += sc.translation_accuracy();

@@ -8,6 +8,7 @@
 
 #include "io/training_shards.hpp"
 #include "model/eval/evaluation.hpp"
+#include "model/eval/pose_sources.hpp"
 #include "train/trainer.hpp"
 
 #include <vector>
@@ -22,6 +23,13 @@ eval::PartialScores score_rays(const std::vector<float>& rays, const data::Train
 // The fixed subset of a validation scene for N views.
 std::vector<int> validation_views(const data::TrainingScene& scene, int n);
 
+// The example of that subset (its SDF samples drawn from a seed fixed by the scene).
+data::Example validation_example(const data::TrainingScene& scene, int n,
+                                 const data::ExampleOptions& options);
+
+// Example options for uses that read only the cameras or rays: the fewest SDF samples.
+data::ExampleOptions fewest_samples();
+
 // Loads (rendering on first use) the validation split of the run and returns the validation.
 ValidateFn make_validation(Context& ctx, const net::ModelConfig& config,
                            const TrainOptions& options);
@@ -32,6 +40,9 @@ ValRecord validate_scenes(Context& ctx, net::GCRayNet& net,
                           const std::vector<data::TrainingScene>& scenes,
                           const std::vector<geom::TriangleMesh>& surface,
                           const TrainOptions& options);
+
+// The floor's prediction for one example (its cameras in subset order), scored.
+eval::PartialScores floor_example_scores(eval::FloorPoseSource& floor, const data::Example& ex);
 
 // The floor of DESIGN.md section 9 (every camera at the training rig's mean relative pose) on
 // the validation subsets: what accuracy means nothing was learned.

@@ -159,10 +159,12 @@ class ModelMethod : public eval::PoseSource {
     std::string name() const override { return source_->name(); }
     bool predicts_mesh() const override { return grid_ != nullptr; }
     eval::Prediction predict(const eval::EvalScene& scene, const std::vector<int>& views,
-                             std::uint64_t seed) override {
-        eval::Prediction p = source_->predict(scene, views, seed);
-        // The planes still hold this subset's encode (ModelPoseSource::last_rays).
-        if (grid_)
+                             std::uint64_t seed, bool want_mesh) override {
+        eval::Prediction p = source_->predict(scene, views, seed, false);
+        // The planes still hold this subset's encode (ModelPoseSource::last_rays). A subset
+        // whose surface is not scored (--surface-subsets) gets no mesh: it would cost more than
+        // its poses.
+        if (grid_ && want_mesh)
             p.mesh = io::sdf_mesh(ctx_, *grid_, net_,
                                   net::BatchSize{1, static_cast<int>(views.size()), 1, 1}, 0);
         return p;

@@ -10,6 +10,7 @@
 #include "runtime/context.hpp"
 #include "runtime/error.hpp"
 #include "train/data_splits.hpp"
+#include "train/diagnosis.hpp"
 #include "train/trainer.hpp"
 #include "train/validation.hpp"
 
@@ -29,7 +30,13 @@ namespace {
 const char* kHelp =
     "usage: gcray train --config FILE.toml --run DIR [options]\n"
     "       gcray train --resume DIR [--hours H]\n"
-    "       gcray train --validate DIR   (validate a run's last checkpoint; JSON on stdout)\n"
+    "       gcray train --validate DIR [--checkpoint FILE]\n"
+    "                                    (validate a run's last checkpoint; JSON on stdout)\n"
+    "       gcray train --diagnose DIR [--checkpoint FILE] [--out FILE.json]\n"
+    "                                    (where its poses fail, on the validation split:\n"
+    "                                    one-step R^_0 from GT noised to t = 10..99, DDIM\n"
+    "                                    from GT at t, DDIM and DDPM from noise, the floor;\n"
+    "                                    by pair angle and object kind; Markdown on stdout)\n"
     "       gcray train --export DIR --out WEIGHTS_DIR [--f16] [--overwrite]\n"
     "                                    (a run's EMA weights for shipping, e.g. as weights/)\n\n"
     "Trains the network of FILE.toml (configs/default.toml is the shipped one) on procedural\n"
@@ -90,25 +97,81 @@ void parse_views(const std::string& spec, train::TrainOptions& o) {
     }
 }
 
-// `--validate DIR`: the run's validation on the EMA weights of its last intact checkpoint, with
-// the run's own options (held-out scenes, views, sampler steps), printed as the log's JSON line.
-int validate_run(const std::string& run_dir, const std::string& device) {
+// A run's options, and the checkpoint that --validate and --diagnose read: `checkpoint` when
+// given (e.g. RUN/at-2h.safetensors), else the run's last intact one.
+struct RunCheckpoint {
+    train::TrainOptions options;
+    std::string checkpoint;
+    std::int64_t step = 0;
+};
+RunCheckpoint run_checkpoint(const std::string& run_dir, const std::string& checkpoint,
+                             const char* what) {
     const std::string options_path = (std::filesystem::path(run_dir) / "options.json").string();
-    const train::TrainOptions options =
-        train::options_from_json(io::read_file_bytes(options_path), options_path);
-    const auto checkpoint = io::latest_train_checkpoint(run_dir);
-    if (!checkpoint)
-        throw InvalidArgument(run_dir + ": no checkpoint to validate");
-    Context ctx(device);
-    const net::ModelConfig config = io::checkpoint_config(checkpoint->string());
-    net::GCRayNet net(ctx, config, train::training_limits(options)); // validation computes losses
+    RunCheckpoint r;
+    r.options = train::options_from_json(io::read_file_bytes(options_path), options_path);
+    if (!checkpoint.empty()) {
+        r.checkpoint = checkpoint;
+    } else {
+        const auto last = io::latest_train_checkpoint(run_dir);
+        if (!last)
+            throw InvalidArgument(run_dir + ": no checkpoint to " + what);
+        r.checkpoint = last->string();
+    }
+    r.step = io::check_train_checkpoint(io::read_safetensors(r.checkpoint)).step;
+    return r;
+}
 
-    io::load_trained_weights(ctx, net, checkpoint->string());
-    std::cerr << "validating " << checkpoint->string() << "\n";
-    const train::ValidateFn validate = train::make_validation(ctx, config, options);
-    train::ValRecord r = validate(ctx, net);
-    r.step = io::check_train_checkpoint(io::read_safetensors(checkpoint->string())).step;
+// That checkpoint's EMA weights in a network with the run's training limits (validation computes
+// losses; the diagnosis runs the validation's batches).
+struct LoadedRun {
+    LoadedRun(const std::string& run_dir, const std::string& checkpoint, const char* what,
+              const std::string& device)
+        : rc(run_checkpoint(run_dir, checkpoint, what)), ctx(device),
+          config(io::checkpoint_config(rc.checkpoint)),
+          net(ctx, config, train::training_limits(rc.options)) {
+        io::load_trained_weights(ctx, net, rc.checkpoint);
+    }
+    RunCheckpoint rc;
+    Context ctx;
+    net::ModelConfig config;
+    net::GCRayNet net;
+};
+
+// `--validate DIR`: the run's validation on the EMA weights of its checkpoint, with the run's
+// own options (held-out scenes, views, sampler steps), printed as the log's JSON line.
+int validate_run(const std::string& run_dir, const std::string& checkpoint,
+                 const std::string& device) {
+    LoadedRun run(run_dir, checkpoint, "validate", device);
+    const RunCheckpoint& rc = run.rc;
+    std::cerr << "validating " << rc.checkpoint << "\n";
+    const train::ValidateFn validate = train::make_validation(run.ctx, run.config, rc.options);
+    train::ValRecord r = validate(run.ctx, run.net);
+    r.step = rc.step;
     std::cout << train::to_json_line(r) << "\n";
+    return kExitOk;
+}
+
+// `--diagnose DIR`: where the checkpoint's poses fail (train/diagnosis.hpp), on the run's
+// validation split: Markdown on stdout, the JSON to --out when given (written atomically).
+int diagnose_run(const std::string& run_dir, const std::string& checkpoint, const std::string& out,
+                 const std::string& device) {
+    LoadedRun run(run_dir, checkpoint, "diagnose", device);
+    const RunCheckpoint& rc = run.rc;
+    const io::TrainingData held =
+        train::load_split(run.ctx, rc.options, run.config, "val", std::cerr);
+    std::cerr << "diagnosing " << rc.checkpoint << " (step " << rc.step << ") on "
+              << held.scenes.size() << " held-out scenes\n";
+    const train::Diagnosis d = train::diagnose(run.ctx, run.net, held.scenes, rc.options,
+                                               train::DiagnosisOptions{}, std::cerr);
+    if (!out.empty()) {
+        nlohmann::json j = train::diagnosis_json(d);
+        j["checkpoint"] = rc.checkpoint;
+        j["step"] = rc.step;
+        io::write_file_atomic(out, j.dump(1) + "\n");
+    }
+    std::cout << "Diagnosis of " << rc.checkpoint << " (step " << rc.step << "), "
+              << held.scenes.size() << " held-out scenes, one fixed subset per scene and N.\n\n"
+              << train::diagnosis_markdown(d);
     return kExitOk;
 }
 
@@ -178,6 +241,8 @@ int run_train(const std::vector<std::string>& args) {
                        "prepare-worker",
                        "curriculum",
                        "validate",
+                       "diagnose",
+                       "checkpoint",
                        "export",
                        "out",
                        "init-from",
@@ -186,16 +251,23 @@ int run_train(const std::vector<std::string>& args) {
         std::fputs(kHelp, stdout);
         return kExitOk;
     }
+    if (opt.has("checkpoint") && !opt.has("validate") && !opt.has("diagnose"))
+        throw UsageError("--checkpoint goes with --validate or --diagnose");
+    if (opt.has("out") && !opt.has("export") && !opt.has("diagnose"))
+        throw UsageError("--out goes with --export or --diagnose");
+    if ((opt.has("f16") || opt.has("overwrite")) && !opt.has("export"))
+        throw UsageError("--f16 and --overwrite go with --export");
     if (opt.has("validate"))
-        return validate_run(opt.get("validate"), opt.get("device"));
+        return validate_run(opt.get("validate"), opt.get("checkpoint"), opt.get("device"));
+    if (opt.has("diagnose"))
+        return diagnose_run(opt.get("diagnose"), opt.get("checkpoint"), opt.get("out"),
+                            opt.get("device"));
     if (opt.has("export")) {
         if (!opt.has("out"))
             throw UsageError("--export DIR needs --out WEIGHTS_DIR");
         return export_run(opt.get("export"), opt.get("out"), opt.has("f16"), opt.has("overwrite"),
                           opt.get("device"));
     }
-    if (opt.has("out") || opt.has("f16") || opt.has("overwrite"))
-        throw UsageError("--out, --f16 and --overwrite go with --export");
     train::TrainerSetup setup;
     setup.resume = opt.has("resume");
     if (setup.resume == opt.has("run") && !(opt.has("prepare-only") && !setup.resume))

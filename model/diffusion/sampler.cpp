@@ -11,12 +11,19 @@
 namespace gcray::diffusion {
 
 std::vector<int> sampler_timesteps(int T, const SamplerOptions& o) {
+    if (o.start_t >= T)
+        throw InvalidArgument("sampler: start_t " + std::to_string(o.start_t) +
+                              " of T = " + std::to_string(T));
+    const int top = o.start_t >= 0 ? o.start_t : T - 1;
     std::vector<int> ts;
-    const int n = o.kind == SamplerKind::ddpm || o.steps <= 0 ? T : std::min(o.steps, T);
-    for (int i = 0; i < n; ++i) // evenly spaced from T-1 down to 0, both ends included
-        ts.push_back(n == 1 ? 0
-                            : static_cast<int>(
-                                  std::lround((T - 1) * (1.0 - static_cast<double>(i) / (n - 1)))));
+    const int n =
+        o.kind == SamplerKind::ddpm || o.steps <= 0 ? top + 1 : std::min(o.steps, top + 1);
+    // One step is taken at the top (from noise: the network's R̂_0 at T-1, from the images
+    // alone; it used to be taken at t = 0, where the network expects nearly clean rays).
+    for (int i = 0; i < n; ++i) // evenly spaced from top down to 0, both ends included
+        ts.push_back(
+            n == 1 ? top
+                   : static_cast<int>(std::lround(top * (1.0 - static_cast<double>(i) / (n - 1)))));
     return ts;
 }
 
@@ -51,7 +58,14 @@ std::vector<float> sample_rays(Context& ctx, net::GCRayNet& net, const net::Batc
     std::vector<float> noise(static_cast<std::size_t>(n));
     rng.fill(noise);
     StepIO io(ctx);
-    io.upload(R, noise);
+    if (o.start_t >= 0) {
+        if (!o.start_rays || o.start_rays->size() != noise.size())
+            throw InvalidArgument("sample_rays: start_t needs start_rays of " + std::to_string(n) +
+                                  " floats");
+        io.upload(R, *o.start_rays);
+    } else {
+        io.upload(R, noise);
+    }
     net.encode(ctx, s);
     std::vector<std::int32_t> tv(static_cast<std::size_t>(s.B));
     for (std::size_t i = 0; i < ts.size(); ++i) {

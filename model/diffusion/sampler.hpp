@@ -23,9 +23,16 @@ struct SamplerOptions {
     SamplerKind kind = SamplerKind::ddpm;
     int steps = 0;          // DDIM: number of steps (0 = all T); DDPM always takes T steps
     std::uint64_t seed = 0; // R_T and the ancestral noise
+    // Diagnostics (gcray train --diagnose): start at timestep start_t from the given rays
+    // R_{start_t} [B M, 7] instead of at T-1 from the seed's noise, e.g. ground truth noised to
+    // start_t, to see how much of the pose the network recovers from there. DDPM then takes
+    // start_t + 1 steps; DDIM `steps` from start_t (1: the network's one-step R̂_0). -1: off.
+    int start_t = -1;
+    const std::vector<float>* start_rays = nullptr;
 };
 
-// The timesteps a sampler visits, from T-1 down to 0 (DDIM: `steps` of them, evenly spaced).
+// The timesteps a sampler visits, from T-1 (or start_t) down to 0 (DDIM: `steps` of them,
+// evenly spaced; one step is taken at T-1 or start_t). Throws InvalidArgument for start_t >= T.
 std::vector<int> sampler_timesteps(int T, const SamplerOptions& o);
 
 // Seeded standard normal numbers, fixed by this file (SplitMix64 + Box-Muller), with a state that

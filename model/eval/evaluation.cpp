@@ -79,10 +79,12 @@ PartialScores score_with_failures(const std::vector<std::optional<geom::Camera>>
         throw InvalidArgument("score_with_failures: the ground-truth camera centres coincide");
 
     std::vector<geom::Camera> pred, gt;
+    std::vector<int> view_of; // the subset position of each registered camera
     for (int i = 0; i < n; ++i)
         if (predicted[static_cast<size_t>(i)]) {
             pred.push_back(*predicted[static_cast<size_t>(i)]);
             gt.push_back(ground_truth[static_cast<size_t>(i)]);
+            view_of.push_back(i);
         }
     s.registered = static_cast<int>(pred.size());
     s.rotation_errors_deg.assign(static_cast<size_t>(s.rotation_total), 180.0);
@@ -92,11 +94,11 @@ PartialScores score_with_failures(const std::vector<std::optional<geom::Camera>>
     const size_t m = pred.size();
     const metrics::RotationAccuracy rot =
         metrics::rotation_accuracy(pred, gt, kRotationThresholdDeg);
-    std::size_t pair = 0;
     for (size_t i = 0; i < m; ++i)
         for (size_t j = 0; j < m; ++j)
             if (i != j) {
-                s.rotation_errors_deg[pair++] = rot.angle_deg[i * m + j];
+                s.rotation_errors_deg[rotation_pair_index(view_of[i], view_of[j], n)] =
+                    rot.angle_deg[i * m + j];
                 if (rot.angle_deg[i * m + j] < kRotationThresholdDeg)
                     ++s.rotation_hits;
             }
@@ -272,11 +274,14 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     std::vector<geom::Camera> gt;
                     for (int v : r.views)
                         gt.push_back(scene.cameras[static_cast<size_t>(v)]);
+                    const bool score_surface = options.surface_subsets == 0 ||
+                                               static_cast<int>(k) < options.surface_subsets;
                     Prediction p;
                     try {
                         p = method->predict(
                             scene, r.views,
-                            subset_seed(options.seed, scene.name, n, static_cast<int>(k)));
+                            subset_seed(options.seed, scene.name, n, static_cast<int>(k)),
+                            score_surface && scene.surface != nullptr);
                         if (p.cameras.size() != r.views.size())
                             throw InvalidArgument(
                                 r.method + " returned " + std::to_string(p.cameras.size()) +
@@ -298,8 +303,6 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.rotation_accuracy = s.rotation_accuracy();
                     r.translation_accuracy = s.translation_accuracy();
                     r.centre_accuracy = s.centre_accuracy();
-                    const bool score_surface = options.surface_subsets == 0 ||
-                                               static_cast<int>(k) < options.surface_subsets;
                     // A method with meshes whose prediction failed or threw scores an empty
                     // mesh: a miss, never a subset dropped from its surface means.
                     if (score_surface && scene.surface && (p.mesh || method->predicts_mesh()))

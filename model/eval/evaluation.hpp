@@ -26,6 +26,7 @@
 
 #include <Eigen/Core>
 
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -43,8 +44,9 @@ struct PartialScores {
     int translation_hits = 0, translation_total = 0;
     int centre_hits = 0, centre_total = 0;
     // The angle of every ordered pair i != j in degrees, 180 for a pair with a camera missing
-    // (rotation_total of them): for accuracies at other thresholds and medians, smoother signals
-    // than acc@15 while a model is far from it.
+    // (rotation_total of them, at rotation_pair_index(i, j, N)): for accuracies at other
+    // thresholds, medians and breakdowns by pair, smoother signals than acc@15 while a model is
+    // far from it.
     std::vector<double> rotation_errors_deg;
     double rotation_accuracy() const;
     double translation_accuracy() const;
@@ -59,6 +61,12 @@ struct PartialScores {
 // N GT centres. With every camera registered this equals metrics::pose_scores. Thresholds are
 // the paper's: 15 degrees, 0.1, 0.1. Throws InvalidArgument for sizes that differ, N < 2, or
 // unusable ground truth.
+// Where the ordered pair (i, j), i != j, of N views sits in PartialScores::rotation_errors_deg:
+// row-major over i, then j, with the diagonal left out.
+inline std::size_t rotation_pair_index(int i, int j, int n) {
+    return static_cast<std::size_t>(i * (n - 1) + (j < i ? j : j - 1));
+}
+
 PartialScores score_with_failures(const std::vector<std::optional<geom::Camera>>& predicted,
                                   const std::vector<geom::Camera>& ground_truth,
                                   const std::optional<Eigen::Vector3d>& gt_centre);

@@ -71,7 +71,7 @@ GtNoisePoseSource::GtNoisePoseSource(GtNoise noise, std::string label)
 }
 
 Prediction GtNoisePoseSource::predict(const EvalScene& scene, const std::vector<int>& views,
-                                      std::uint64_t seed) {
+                                      std::uint64_t seed, bool /*want_mesh*/) {
     std::vector<geom::Camera> subset;
     for (int v : views)
         subset.push_back(scene.cameras.at(static_cast<size_t>(v)));
@@ -119,7 +119,7 @@ FloorPoseSource::FloorPoseSource(int rigs) {
 }
 
 Prediction FloorPoseSource::predict(const EvalScene& scene, const std::vector<int>& views,
-                                    std::uint64_t /*seed*/) {
+                                    std::uint64_t /*seed*/, bool /*want_mesh*/) {
     Prediction p;
     for (size_t i = 0; i < views.size(); ++i) {
         geom::Camera c = i == 0 ? geom::Camera{} : mean_;

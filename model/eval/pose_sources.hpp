@@ -55,8 +55,10 @@ class PoseSource {
     virtual bool predicts_mesh() const { return false; }
     // `views` are indices into scene.cameras, in subset order (the first defines the frame);
     // `seed` is fixed per (run seed, scene, N, subset), for sources that draw random numbers.
+    // `want_mesh`: whether the evaluation scores this subset's surface; a source with meshes
+    // may skip computing one when it is false (a mesh costs more than the poses).
     virtual Prediction predict(const EvalScene& scene, const std::vector<int>& views,
-                               std::uint64_t seed) = 0;
+                               std::uint64_t seed, bool want_mesh) = 0;
 };
 
 // Noise of gt-noise: every predicted rotation is the GT rotation turned by exactly rotation_deg
@@ -76,8 +78,8 @@ class GtNoisePoseSource : public PoseSource {
   public:
     explicit GtNoisePoseSource(GtNoise noise, std::string label = "");
     std::string name() const override { return label_; }
-    Prediction predict(const EvalScene& scene, const std::vector<int>& views,
-                       std::uint64_t seed) override;
+    Prediction predict(const EvalScene& scene, const std::vector<int>& views, std::uint64_t seed,
+                       bool want_mesh) override;
 
   private:
     GtNoise noise_;
@@ -92,8 +94,8 @@ class FloorPoseSource : public PoseSource {
   public:
     explicit FloorPoseSource(int rigs = 2000);
     std::string name() const override { return "floor"; }
-    Prediction predict(const EvalScene& scene, const std::vector<int>& views,
-                       std::uint64_t seed) override;
+    Prediction predict(const EvalScene& scene, const std::vector<int>& views, std::uint64_t seed,
+                       bool want_mesh) override;
     const geom::Camera& mean_relative_pose() const { return mean_; }
 
   private:

@@ -97,7 +97,8 @@ std::vector<float> sample_prepared_views(Context& ctx, net::GCRayNet& net,
 }
 
 eval::Prediction ModelPoseSource::predict(const eval::EvalScene& scene,
-                                          const std::vector<int>& views, std::uint64_t seed) {
+                                          const std::vector<int>& views, std::uint64_t seed,
+                                          bool /*want_mesh*/) {
     const auto start = std::chrono::steady_clock::now();
     const net::ModelConfig& c = net_.config();
     const int N = static_cast<int>(views.size()), I = c.image_size;

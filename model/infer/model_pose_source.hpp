@@ -89,8 +89,9 @@ class ModelPoseSource : public eval::PoseSource {
     // (the prediction's reason names it); none at all fails the prediction ("no_cameras").
     // Throws InvalidArgument for N outside [1, the config's max_views] or prepared views of the
     // wrong count or size, and whatever the preparer throws.
+    // It computes no mesh (want_mesh is for the wrappers that do).
     eval::Prediction predict(const eval::EvalScene& scene, const std::vector<int>& views,
-                             std::uint64_t seed) override;
+                             std::uint64_t seed, bool want_mesh) override;
 
     // The last prediction's rays [N S^2, 7]. The network's planes then still hold that subset
     // (batch size {1, N}), for SdfGridEvaluator.

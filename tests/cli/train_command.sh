@@ -65,6 +65,20 @@ awk '/### F-score@0.05/,/^$/' "$tmp/eval.md" | sed 1d | grep -q '^| floor' &&
 grep -q "floor predicts no mesh" "$tmp/eval.md" || { echo "FAIL: no note on the floor"; fail=1; }
 expect 2 "missing.safetensors" eval --data "$tmp/ds" --method "model:$tmp/missing.safetensors"
 
+# --diagnose: the run's held-out split through every row, Markdown on stdout and the JSON to
+# --out; --checkpoint names another file of the run (refused when it is not a checkpoint). The
+# run's val_views are 2, 4, 8 and its network takes 3 views: N = 2 only.
+expect 0 "| DDIM 20 from GT at t=90 |" train --diagnose "$tmp/whole" --out "$tmp/diag.json"
+python3 -c "import json, sys; d = json.load(open(sys.argv[1])); assert d['step'] == 300 and \
+    d['ns'] == [2] and any(c['row'] == 'floor' and c['group'] == 'all' for c in d['cells'])" \
+    "$tmp/diag.json" || { echo "FAIL: --diagnose wrote no usable JSON"; fail=1; }
+first=$(ls "$tmp/whole/checkpoints" | grep '^step_' | sort | head -1)
+expect 0 "(step " train --diagnose "$tmp/whole" --checkpoint "$tmp/whole/checkpoints/$first"
+expect 2 "missing.safetensors" train --diagnose "$tmp/whole" --checkpoint "$tmp/missing.safetensors"
+expect 1 "--checkpoint goes with" train --checkpoint "$tmp/whole/checkpoints/$first" \
+    --resume "$tmp/whole"
+expect 1 "--out goes with" train --validate "$tmp/whole" --out "$tmp/x.json"
+
 # --export: the shippable folder (EMA weights, f16 when asked, config and provenance beside),
 # refused over an existing folder without --overwrite; eval takes it as a weights folder, and a
 # config.json that is not the weights' own is refused, naming the key.

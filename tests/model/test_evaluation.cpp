@@ -12,6 +12,7 @@
 #include "model/scenes/camera_sampling.hpp"
 #include "runtime/error.hpp"
 
+#include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -41,8 +42,8 @@ class DroppingSource : public e::PoseSource {
   public:
     explicit DroppingSource(std::vector<size_t> drop) : drop_(std::move(drop)) {}
     std::string name() const override { return "drop"; }
-    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views,
-                          std::uint64_t) override {
+    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views, std::uint64_t,
+                          bool) override {
         e::Prediction p;
         for (size_t i = 0; i < views.size(); ++i)
             if (std::find(drop_.begin(), drop_.end(), i) == drop_.end())
@@ -57,27 +58,32 @@ class DroppingSource : public e::PoseSource {
 };
 
 // Ground truth cameras, and a mesh: the GT surface moved into each subset's normalised frame
-// (a perfect surface), except on odd subsets, which predict an empty mesh.
+// (a perfect surface), except on odd calls, which predict an empty mesh; no mesh when none is
+// asked for. It records whether each call asked for one.
 class MeshSource : public e::PoseSource {
   public:
     std::string name() const override { return "mesh"; }
     bool predicts_mesh() const override { return true; }
-    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views,
-                          std::uint64_t) override {
+    e::Prediction predict(const e::EvalScene& s, const std::vector<int>& views, std::uint64_t,
+                          bool want_mesh) override {
+        asked.push_back(want_mesh);
         e::Prediction p;
         std::vector<Camera> gt;
         for (const int v : views) {
             gt.push_back(s.cameras[static_cast<size_t>(v)]);
             p.cameras.emplace_back(gt.back());
         }
+        const bool odd = calls_++ % 2 == 1;
+        if (!want_mesh) // not scored: none made (a scene without a surface has none to copy)
+            return p;
         gcray::geom::NormalizeOptions frame;
         frame.centre = s.centre;
-        p.mesh = (calls_++ % 2 == 1)
-                     ? gcray::geom::TriangleMesh{}
+        p.mesh = odd ? gcray::geom::TriangleMesh{}
                      : gcray::geom::transform_mesh(*s.surface,
                                                    gcray::geom::normalizing_transform(gt, frame));
         return p;
     }
+    std::vector<bool> asked;
 
   private:
     int calls_ = 0;
@@ -86,7 +92,8 @@ class MeshSource : public e::PoseSource {
 class ThrowingSource : public e::PoseSource {
   public:
     std::string name() const override { return "throws"; }
-    e::Prediction predict(const e::EvalScene&, const std::vector<int>&, std::uint64_t) override {
+    e::Prediction predict(const e::EvalScene&, const std::vector<int>&, std::uint64_t,
+                          bool) override {
         throw std::runtime_error("boom");
     }
 };
@@ -118,7 +125,7 @@ TEST(Evaluation, LargeNoiseScoresBelowOne) {
     }
     // Exactly 30 degrees about a random axis per camera: every camera's rotation error is 30.
     const e::EvalScene s = scene(5, 4);
-    const e::Prediction p = noisy.predict(s, {0, 1, 2, 3}, 11);
+    const e::Prediction p = noisy.predict(s, {0, 1, 2, 3}, 11, false);
     for (size_t i = 0; i < 4; ++i) {
         const Camera gt = s.cameras[i];
         // Compare the relative rotation to camera 0, which the normalised frame preserves.
@@ -198,6 +205,27 @@ TEST(Evaluation, UnregisteredViewsAreMisses) {
     EXPECT_EQ(one.translation_total, 3);
     EXPECT_EQ(one.centre_hits, 3);
     EXPECT_DOUBLE_EQ(one.centre_accuracy(), 0.75);
+
+    // Pair errors sit at fixed positions: with camera 2 missing and camera 1 turned by 40
+    // degrees, 180 wherever camera 2 takes part, 40 where camera 1 does, 0 elsewhere.
+    std::vector<std::optional<Camera>> turned = pred;
+    turned[1]->R =
+        Eigen::AngleAxisd(40.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ()).matrix() * turned[1]->R;
+    const e::PartialScores pairs =
+        e::score_with_failures(turned, s.cameras, Eigen::Vector3d::Zero());
+    ASSERT_EQ(pairs.rotation_errors_deg.size(), 12u);
+    std::vector<bool> seen(12, false);
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+            if (i == j)
+                continue;
+            const std::size_t k = e::rotation_pair_index(i, j, 4);
+            ASSERT_LT(k, 12u);
+            EXPECT_FALSE(seen[k]);
+            seen[k] = true;
+            const double want = (i == 2 || j == 2) ? 180.0 : (i == 1 || j == 1) ? 40.0 : 0.0;
+            EXPECT_NEAR(pairs.rotation_errors_deg[k], want, 1e-6) << i << "," << j;
+        }
 
     // Camera 0 missing: camera 1 becomes the frame; the others still score.
     pred[2] = s.cameras[2];
@@ -294,7 +322,7 @@ TEST(Evaluation, FloorPredictsTheMeanPose) {
     e::FloorPoseSource floor(200);
     EXPECT_TRUE(gcray::geom::is_rotation(floor.mean_relative_pose().R, 1e-9));
     const e::EvalScene s = scene(10, 5);
-    const e::Prediction p = floor.predict(s, {3, 1, 4}, 0);
+    const e::Prediction p = floor.predict(s, {3, 1, 4}, 0, false);
     ASSERT_EQ(p.cameras.size(), 3u);
     EXPECT_TRUE(p.cameras[0]->R.isIdentity(0.0));
     EXPECT_EQ(p.cameras[0]->t, Eigen::Vector3d(0.0, 0.0, 1.0));
@@ -370,6 +398,8 @@ TEST(Evaluation, SurfaceScoresOfPredictedMeshes) {
     MeshSource fresh;
     const e::EvalResult limited = e::evaluate({s}, {&fresh}, first);
     ASSERT_EQ(limited.subsets.size(), 4u);
+    // Only the scored subsets ask for a mesh (two N, subsets 0 and 1 each).
+    EXPECT_EQ(fresh.asked, (std::vector<bool>{true, false, true, false}));
     for (const e::SubsetResult& x : limited.subsets) {
         EXPECT_EQ(x.surface, x.subset == 0);
         EXPECT_FALSE(x.surface_empty);
@@ -385,10 +415,13 @@ TEST(Evaluation, SurfaceScoresOfPredictedMeshes) {
     EXPECT_TRUE(noted);
     first.surface_subsets = -1;
     EXPECT_THROW(e::evaluate({s}, {&fresh}, first), gcray::InvalidArgument);
-    // A scene without a GT surface: no surface scores even for a source with meshes.
+    // A scene without a GT surface: no surface scores even for a source with meshes, and no
+    // mesh is asked for.
     e::EvalScene bare = scene(12, 4);
-    DroppingSource cameras_only({});
-    const e::EvalResult none = e::evaluate({bare}, {&cameras_only}, o);
+    MeshSource unscored;
+    const e::EvalResult none = e::evaluate({bare}, {&unscored}, o);
+    ASSERT_EQ(none.subsets.size(), 4u);
     for (const e::SubsetResult& x : none.subsets)
         EXPECT_FALSE(x.surface);
+    EXPECT_EQ(unscored.asked, std::vector<bool>(4, false));
 }

@@ -340,7 +340,7 @@ TEST(InferPoseSource, RunsEndToEndOnATinyNetwork) {
     scene.name = "random";
     scene.cameras.resize(4);
     const std::vector<int> views = {2, 0, 3};
-    const eval::Prediction p = source.predict(scene, views, 7);
+    const eval::Prediction p = source.predict(scene, views, 7, false);
     EXPECT_EQ(calls, 1);
     ASSERT_EQ(p.cameras.size(), views.size());
     EXPECT_EQ(source.last_rays().size(), views.size() * 4 * 7); // S = 2 in the tiny config
@@ -357,7 +357,7 @@ TEST(InferPoseSource, RunsEndToEndOnATinyNetwork) {
     EXPECT_EQ(recovered == 0, p.failed);
     EXPECT_EQ(p.reason.empty(), recovered == static_cast<int>(views.size()));
     EXPECT_GT(p.wall_s, 0.0);
-    const eval::Prediction again = source.predict(scene, views, 7);
+    const eval::Prediction again = source.predict(scene, views, 7, false);
     for (std::size_t i = 0; i < views.size(); ++i) {
         ASSERT_EQ(again.cameras[i].has_value(), p.cameras[i].has_value());
         if (p.cameras[i]) {
@@ -365,14 +365,14 @@ TEST(InferPoseSource, RunsEndToEndOnATinyNetwork) {
         }
     }
 
-    EXPECT_THROW(source.predict(scene, {0, 1, 2, 3}, 7), InvalidArgument); // max_views 3
+    EXPECT_THROW(source.predict(scene, {0, 1, 2, 3}, 7, false), InvalidArgument); // max_views 3
     infer::ModelPoseSource short_views(ctx, t.net,
                                        [&](const eval::EvalScene& s, const std::vector<int>& v) {
                                            std::vector<infer::PreparedView> out = prepare(s, v);
                                            out.back().rgb.pop_back();
                                            return out;
                                        });
-    EXPECT_THROW(short_views.predict(scene, views, 7), InvalidArgument);
+    EXPECT_THROW(short_views.predict(scene, views, 7, false), InvalidArgument);
     EXPECT_THROW(infer::ModelPoseSource(ctx, t.net, nullptr), InvalidArgument);
 }
 

@@ -55,6 +55,20 @@ TEST(Diffusion, TimestepSequences) {
     EXPECT_EQ(ten.back(), 0);
     for (std::size_t i = 1; i < ten.size(); ++i)
         EXPECT_LT(ten[i], ten[i - 1]);
+    // From start_t (diagnostics): DDIM's steps are spread from there, one step is taken at it,
+    // DDPM takes every step below it.
+    const std::vector<int> five = diffusion::sampler_timesteps(100, {ddim.kind, 5, 0, 50});
+    EXPECT_EQ(five, (std::vector<int>{50, 38, 25, 13, 0}));
+    EXPECT_EQ(diffusion::sampler_timesteps(100, {ddim.kind, 1, 0, 37}), std::vector<int>{37});
+    // One step from noise: the network's R̂_0 at T-1, from the images alone.
+    EXPECT_EQ(diffusion::sampler_timesteps(100, {ddim.kind, 1, 0}), std::vector<int>{99});
+    const std::vector<int> below = diffusion::sampler_timesteps(100, {ddpm.kind, 0, 0, 30});
+    ASSERT_EQ(below.size(), 31u);
+    EXPECT_EQ(below.front(), 30);
+    EXPECT_EQ(below.back(), 0);
+    // start_t = T - 1 is the default sequence.
+    EXPECT_EQ(diffusion::sampler_timesteps(100, {ddim.kind, 10, 0, 99}), ten);
+    EXPECT_THROW(diffusion::sampler_timesteps(100, {ddim.kind, 10, 0, 100}), InvalidArgument);
 }
 
 TEST(Diffusion, NormalRngStateRoundTrips) {
@@ -105,6 +119,23 @@ TEST(Diffusion, SampledRaysAreValidAndReproducible) {
         diffusion::SamplerOptions other = o;
         other.seed = 12;
         EXPECT_FALSE(bit_identical(a, diffusion::sample_rays(ctx, net, s, other)));
+        // Starting at T - 1 from the seed's own noise is the default sampler, bit for bit (DDPM's
+        // ancestral noise after it comes from the same generator state).
+        std::vector<float> r_T(a.size());
+        diffusion::NormalRng(o.seed).fill(r_T);
+        diffusion::SamplerOptions given = o;
+        given.start_t = net.schedule().steps - 1;
+        given.start_rays = &r_T;
+        EXPECT_TRUE(bit_identical(a, diffusion::sample_rays(ctx, net, s, given)));
+        // From other rays the result differs; without rays of the right size it is refused.
+        std::vector<float> other_start(a.size(), 0.25f);
+        given.start_rays = &other_start;
+        EXPECT_FALSE(bit_identical(a, diffusion::sample_rays(ctx, net, s, given)));
+        std::vector<float> short_start(a.size() - 7, 0.25f);
+        given.start_rays = &short_start;
+        EXPECT_THROW(diffusion::sample_rays(ctx, net, s, given), InvalidArgument);
+        given.start_rays = nullptr;
+        EXPECT_THROW(diffusion::sample_rays(ctx, net, s, given), InvalidArgument);
     }
 }
 
