@@ -101,25 +101,6 @@ const DiagnosisCell* Diagnosis::find(const std::string& row, const std::string& 
     return nullptr;
 }
 
-RotationSummary summarize_rotation_errors(std::vector<double> errors) {
-    RotationSummary s;
-    s.pairs = static_cast<int>(errors.size());
-    if (errors.empty())
-        return s;
-    std::size_t under_15 = 0, under_30 = 0;
-    for (const double e : errors) {
-        under_15 += e < 15.0 ? 1 : 0;
-        under_30 += e < 30.0 ? 1 : 0;
-    }
-    s.acc_15 = static_cast<double>(under_15) / static_cast<double>(errors.size());
-    s.acc_30 = static_cast<double>(under_30) / static_cast<double>(errors.size());
-    // The upper median, as validation's (train/validation.cpp).
-    const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
-    std::nth_element(errors.begin(), mid, errors.end());
-    s.median_deg = *mid;
-    return s;
-}
-
 std::string pair_angle_group(double angle_deg) {
     if (angle_deg < 45.0)
         return "pair angle 0-45";

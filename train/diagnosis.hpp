@@ -17,6 +17,7 @@
 #include "io/training_shards.hpp"
 #include "model/net/gcray_net.hpp"
 #include "train/options.hpp"
+#include "train/validation.hpp"
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -34,11 +35,6 @@ struct DiagnosisOptions {
     std::uint64_t seed = 0; // the noise of every row
 };
 
-struct RotationSummary {
-    int pairs = 0;
-    double acc_15 = 0, acc_30 = 0, median_deg = 0;
-};
-
 // One row (a way of predicting) at one N and one group of pairs.
 struct DiagnosisCell {
     std::string row, group;
@@ -52,9 +48,6 @@ struct Diagnosis {
     std::vector<DiagnosisCell> cells;
     const DiagnosisCell* find(const std::string& row, const std::string& group, int n) const;
 };
-
-// The summary of some pair errors (degrees); all zero for none.
-RotationSummary summarize_rotation_errors(std::vector<double> errors);
 
 // The group of a pair whose GT cameras are `angle_deg` apart: "pair angle 0-45", "45-90",
 // "90-135" or "135-180".

@@ -19,6 +19,7 @@
 #include <iterator>
 #include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 namespace gcray::train {
@@ -51,17 +52,32 @@ struct RotationTally {
     void fill(ValAtN& v) {
         if (errors.empty())
             return;
-        std::size_t under = 0;
-        for (const double e : errors)
-            under += e < 30.0 ? 1 : 0;
-        v.rotation_30 = static_cast<double>(under) / static_cast<double>(errors.size());
-        const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
-        std::nth_element(errors.begin(), mid, errors.end());
-        v.rotation_median_deg = *mid;
+        const RotationSummary s = summarize_rotation_errors(std::move(errors));
+        v.rotation_30 = s.acc_30;
+        v.rotation_median_deg = s.median_deg;
     }
 };
 
 } // namespace
+
+RotationSummary summarize_rotation_errors(std::vector<double> errors) {
+    RotationSummary s;
+    s.pairs = static_cast<int>(errors.size());
+    if (errors.empty())
+        return s;
+    std::size_t under_15 = 0, under_30 = 0;
+    for (const double e : errors) {
+        under_15 += e < 15.0 ? 1 : 0;
+        under_30 += e < 30.0 ? 1 : 0;
+    }
+    s.acc_15 = static_cast<double>(under_15) / static_cast<double>(errors.size());
+    s.acc_30 = static_cast<double>(under_30) / static_cast<double>(errors.size());
+    // The upper median (the element at size / 2).
+    const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
+    std::nth_element(errors.begin(), mid, errors.end());
+    s.median_deg = *mid;
+    return s;
+}
 
 eval::PartialScores score_rays(const std::vector<float>& rays, const data::TrainingScene& scene,
                                const data::Example& example, int S) {

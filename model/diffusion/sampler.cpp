@@ -56,7 +56,7 @@ std::vector<float> sample_rays(Context& ctx, net::GCRayNet& net, const net::Batc
 
     NormalRng rng(o.seed);
     std::vector<float> noise(static_cast<std::size_t>(n));
-    rng.fill(noise);
+    rng.fill(noise); // drawn even with start_rays, so DDPM's later noise is the same stream
     StepIO io(ctx);
     if (o.start_t >= 0) {
         if (!o.start_rays || o.start_rays->size() != noise.size())
