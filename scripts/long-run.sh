@@ -3,12 +3,15 @@
 #
 #   scripts/long-run.sh main 2      the default settings for 2 hours of training time
 #   scripts/long-run.sh main 8      ... continued (same run, exactly) up to 8 hours
-#   scripts/long-run.sh nosdf 2     --no-sdf-condition, same seed and data, 2 hours
-#   scripts/long-run.sh nosurf 2    --no-surface-loss, same seed and data, 2 hours
+#   scripts/long-run.sh nosdf 2     --no-sdf-condition, same seed and data, as far as main at 2 h
+#   scripts/long-run.sh nosurf 2    --no-surface-loss, same seed and data, as far as main at 2 h
 #
 # A run stopped by SIGTERM (a session's end) is resumed by the same command. When a run reaches
-# its budget, its last checkpoint is also copied to RUN/at-<H>h.safetensors, so the 2-hour point
-# the ablations are compared with survives the main run's later checkpoints. Runs go to
+# its budget, its last checkpoint is also copied to RUN/at-<H>h.safetensors (and its step to
+# RUN/at-<H>h.step), so the 2-hour point the ablations are compared with survives the main run's
+# later checkpoints. The ablations train to main's step at H hours (--stop-at-step), not for H
+# hours of wall time: on a shared machine the same hours buy a different number of steps, and
+# the comparison is meant to be at equal work. Runs go to
 # $GCRAY_RUNS (default /var/tmp/gcray-runs/long/ARM), data to $GCRAY_DATA (/var/tmp/gcray-data).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -28,6 +31,12 @@ case "$arm" in
   nosurf) extra+=(--no-surface-loss) ;;
   *) echo "unknown arm $arm (main, nosdf, nosurf)" >&2; exit 1 ;;
 esac
+budget=(--hours "$hours")
+if [[ "$arm" != main ]]; then
+  step_file="$runs/main/at-${hours}h.step"
+  [[ -f "$step_file" ]] || { echo "long-run: $step_file is missing (run main to $hours h first)" >&2; exit 1; }
+  budget=(--stop-at-step "$(cat "$step_file")")
+fi
 mkdir -p "$runs"
 run="$runs/$arm"
 console="$runs/$arm.console.log"
@@ -39,18 +48,21 @@ if [[ ! -f "$run/options.json" ]]; then
   wait
 fi
 if [[ -f "$run/options.json" ]]; then
-  "$gcray" train --resume "$run" --hours "$hours" 2>&1 | tee -a "$console"
+  "$gcray" train --resume "$run" "${budget[@]}" 2>&1 | tee -a "$console"
 else
-  "$gcray" train "${settings[@]}" "${extra[@]}" --run "$run" --hours "$hours" 2>&1 |
+  "$gcray" train "${settings[@]}" "${extra[@]}" --run "$run" "${budget[@]}" 2>&1 |
     tee -a "$console"
 fi
 # Budget reached or schedule finished (not a SIGTERM): keep this point. A run stopped before
 # its budget exits 3, so that a chain of runs stops with it:
 #   nohup bash -c 'scripts/long-run.sh main 8 && scripts/long-run.sh nosdf 2 &&
 #                  scripts/long-run.sh nosurf 2' >> /var/tmp/gcray-runs/long/chain.log 2>&1 &
-if tail -3 "$console" | grep -q "time budget reached\|finished at step"; then
+if tail -3 "$console" | grep -q "time budget reached\|step budget reached\|finished at step"; then
   last=$(ls "$run/checkpoints" | grep '^step_' | sort | tail -1)
   cp "$run/checkpoints/$last" "$run/at-${hours}h.safetensors"
+  step="${last#step_}"
+  step="${step%.safetensors}"
+  echo "$((10#$step))" >"$run/at-${hours}h.step"
   echo "long-run: kept $run/at-${hours}h.safetensors"
 else
   echo "long-run: $arm stopped before its ${hours} h budget (resume with the same command)"

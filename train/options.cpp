@@ -52,6 +52,7 @@ void visit_fields(Options& o, Visit&& f) {
     f("checkpoint_minutes", o.checkpoint_minutes);
     f("keep_last", o.keep_last);
     f("hours", o.hours);
+    f("stop_at_step", o.stop_at_step);
     f("val_views", o.val_views);
     f("val_sampler_steps", o.val_sampler_steps);
     f("val_surface_scenes", o.val_surface_scenes);
@@ -91,6 +92,7 @@ void TrainOptions::validate() const {
     require(log_every >= 1 && validate_every >= 0 && keep_last >= 1,
             "log_every and keep_last must be >= 1, validate_every >= 0");
     require(checkpoint_minutes > 0 && hours >= 0, "checkpoint_minutes must be > 0, hours >= 0");
+    require(stop_at_step >= 0 && stop_at_step <= steps, "stop_at_step must be in [0, steps]");
     require(!val_views.empty(), "val_views is empty");
     for (const int n : val_views)
         require(n >= 2 && n <= 8, "val_views must be in [2, 8]");

@@ -57,6 +57,9 @@ struct TrainOptions {
     double checkpoint_minutes = 10; // wall time between checkpoints
     int keep_last = 3;              // checkpoints kept
     double hours = 0;               // total training wall time budget across resumes; 0 = none
+    // A step budget: stop cleanly at this step while the schedule still ends at `steps` (an
+    // ablation trained exactly as far as the checkpoint it is compared with); 0 = none.
+    std::int64_t stop_at_step = 0;
 
     // Validation (train/validation.hpp).
     std::vector<int> val_views{2, 4, 8};

@@ -78,6 +78,9 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         options = options_from_json(io::read_file_bytes(opt_path.string()), opt_path.string());
         if (setup.resume_hours >= 0)
             options.hours = setup.resume_hours;
+        if (setup.resume_stop_at_step >= 0)
+            options.stop_at_step = setup.resume_stop_at_step;
+        options.validate(); // the replaced budgets too
         const std::optional<fs::path> latest = io::latest_train_checkpoint(run);
         if (!latest)
             throw InvalidArgument(run.string() + ": no checkpoint to resume from");
@@ -233,6 +236,10 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
             result.outcome = TrainOutcome::budget;
             break;
         }
+        if (options.stop_at_step > 0 && step >= options.stop_at_step) {
+            result.outcome = TrainOutcome::step_budget;
+            break;
+        }
         const Clock::time_point t0 = Clock::now();
         Prepared prepared = next.get();
         const double wait_ms = 1e3 * seconds_since(t0);
@@ -284,8 +291,9 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
             r.data_ms = acc.data_ms / acc.steps;
             r.wait_ms = acc.wait_ms / acc.steps;
             log.add(r);
-            double remaining =
-                static_cast<double>(options.steps - step) / std::max(1e-9, r.steps_per_s);
+            const std::int64_t last =
+                options.stop_at_step > 0 ? options.stop_at_step : options.steps;
+            double remaining = static_cast<double>(last - step) / std::max(1e-9, r.steps_per_s);
             if (options.hours > 0)
                 remaining = std::min(remaining, options.hours * 3600.0 - r.time_s);
             char line[256];
@@ -317,9 +325,10 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
     checkpoint();
     if (setup.progress_bar)
         out << "\n";
-    const char* why = result.outcome == TrainOutcome::finished ? "finished"
-                      : result.outcome == TrainOutcome::budget ? "time budget reached"
-                                                               : "stopped by signal";
+    const char* why = result.outcome == TrainOutcome::finished      ? "finished"
+                      : result.outcome == TrainOutcome::budget      ? "time budget reached"
+                      : result.outcome == TrainOutcome::step_budget ? "step budget reached"
+                                                                    : "stopped by signal";
     out << "train: " << why << " at step " << step << " after " << duration_text(time_s())
         << "; checkpoint " << result.checkpoint << "\n";
     result.step = step;

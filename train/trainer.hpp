@@ -29,7 +29,8 @@ struct TrainerSetup {
     net::ModelConfig config; // before the ablations; ignored on resume (the checkpoint's is used)
     TrainOptions options;    // ignored on resume (the run's options.json is used) except hours
     bool resume = false;
-    double resume_hours = -1;    // >= 0: replaces the stored budget on resume
+    double resume_hours = -1;              // >= 0: replaces the stored budget on resume
+    std::int64_t resume_stop_at_step = -1; // >= 0: replaces the stored step budget on resume
     bool progress_bar = false;   // one rewritten line on a terminal; plain lines otherwise
     std::ostream* out = nullptr; // progress and messages (stderr when null)
     // Called after every step with the step number and its losses [kLossCount] (tests, tools).
@@ -40,7 +41,7 @@ struct TrainerSetup {
         make_validation;
 };
 
-enum class TrainOutcome { finished, budget, stopped };
+enum class TrainOutcome { finished, budget, step_budget, stopped };
 
 struct TrainResult {
     TrainOutcome outcome = TrainOutcome::finished;

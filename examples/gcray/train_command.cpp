@@ -29,7 +29,7 @@ namespace {
 
 const char* kHelp =
     "usage: gcray train --config FILE.toml --run DIR [options]\n"
-    "       gcray train --resume DIR [--hours H]\n"
+    "       gcray train --resume DIR [--hours H] [--stop-at-step K]\n"
     "       gcray train --validate DIR [--checkpoint FILE]\n"
     "                                    (validate a run's last checkpoint; JSON on stdout)\n"
     "       gcray train --diagnose DIR [--checkpoint FILE] [--out FILE.json]\n"
@@ -54,6 +54,8 @@ const char* kHelp =
     "  --val-scenes K       held-out scenes from seed 1e9 (default 64)\n"
     "  --steps K            total steps; the cosine schedule ends there (default 60000)\n"
     "  --hours H            stop cleanly after H hours of training in all (default: no limit)\n"
+    "  --stop-at-step K     stop cleanly at step K; the schedule still ends at --steps (an\n"
+    "                       ablation trained exactly as far as the run it is compared with)\n"
     "  --batch B            scenes per step (default 8)\n"
     "  --views A:B          N uniform in A..B per batch (default 2:8)\n"
     "  --lr LR              peak learning rate (default 3e-4); --warmup K steps (default 1000)\n"
@@ -218,35 +220,21 @@ int run_train(const std::vector<std::string>& args) {
     const Options opt(args,
                       {"help", "no-sdf-condition", "no-surface-loss", "no-textures", "prepare-only",
                        "f16", "overwrite"},
-                      {"config",
-                       "run",
-                       "resume",
-                       "data",
-                       "train-scenes",
-                       "val-scenes",
-                       "steps",
-                       "hours",
-                       "batch",
-                       "views",
-                       "lr",
-                       "warmup",
-                       "seed",
-                       "ema-decay",
-                       "validate-every",
-                       "val-steps",
-                       "checkpoint-minutes",
-                       "keep-last",
-                       "log-every",
-                       "render-size",
-                       "prepare-worker",
-                       "curriculum",
-                       "validate",
-                       "diagnose",
-                       "checkpoint",
-                       "export",
-                       "out",
-                       "init-from",
-                       "device"});
+                      {"config",       "run",
+                       "resume",       "data",
+                       "train-scenes", "val-scenes",
+                       "steps",        "hours",
+                       "stop-at-step", "batch",
+                       "views",        "lr",
+                       "warmup",       "seed",
+                       "ema-decay",    "validate-every",
+                       "val-steps",    "checkpoint-minutes",
+                       "keep-last",    "log-every",
+                       "render-size",  "prepare-worker",
+                       "curriculum",   "validate",
+                       "diagnose",     "checkpoint",
+                       "export",       "out",
+                       "init-from",    "device"});
     if (opt.has("help")) {
         std::fputs(kHelp, stdout);
         return kExitOk;
@@ -285,6 +273,7 @@ int run_train(const std::vector<std::string>& args) {
                 throw UsageError(std::string("--") + fixed +
                                  " cannot change on --resume (the run keeps its options)");
         setup.resume_hours = opt.get_double("hours", -1);
+        setup.resume_stop_at_step = opt.get_int("stop-at-step", -1);
     } else {
         if (!opt.has("config"))
             throw UsageError("--config FILE.toml is required for a new run");
@@ -295,6 +284,7 @@ int run_train(const std::vector<std::string>& args) {
         o.val_scenes = static_cast<int>(opt.get_int("val-scenes", o.val_scenes));
         o.steps = static_cast<int>(opt.get_int("steps", o.steps));
         o.hours = opt.get_double("hours", o.hours);
+        o.stop_at_step = opt.get_int("stop-at-step", o.stop_at_step);
         o.batch = static_cast<int>(opt.get_int("batch", o.batch));
         if (opt.has("views"))
             parse_views(opt.get("views"), o);

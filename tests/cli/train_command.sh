@@ -24,6 +24,10 @@ common=(--config "$config" --data "$tmp/data" --train-scenes 6 --val-scenes 2 --
 # Render the data once, so that both runs time only training.
 expect 0 "data ready" train "${common[@]}" --prepare-only
 expect 0 "finished at step 300" train "${common[@]}" --run "$tmp/whole"
+# A step budget stops the run there (checkpoint written); one beyond the schedule is refused.
+expect 0 "step budget reached at step 40" train "${common[@]}" --run "$tmp/part" --stop-at-step 40
+[[ -f "$tmp/part/checkpoints/step_00000040.safetensors" ]] || { echo "FAIL: no checkpoint at the step budget"; fail=1; }
+expect 2 "stop_at_step must be in" train --resume "$tmp/part" --stop-at-step 301
 
 # SIGKILL at some point after the first periodic checkpoints (every ~0.1 s), then resume.
 "$gcray" train "${common[@]}" --run "$tmp/killed" --checkpoint-minutes 0.002 >"$tmp/k.log" 2>&1 &

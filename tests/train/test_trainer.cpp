@@ -160,6 +160,31 @@ TEST_F(TrainerTest, SameSeedSameRunAndSigtermResumesExactly) {
               gcray::io::read_file_bytes(weights));
 }
 
+// A step budget stops the run at its step on the full schedule's learning rates; resuming without
+// it goes on to exactly the uninterrupted run. A budget beyond the schedule is refused.
+TEST_F(TrainerTest, StepBudgetStopsAndResumeGoesOnExactly) {
+    const auto whole = run(setup("whole", 20));
+    TrainerSetup part = setup("part", 20);
+    part.options.stop_at_step = 8;
+    const auto first = run(part);
+    EXPECT_EQ(result_.outcome, gcray::train::TrainOutcome::step_budget);
+    EXPECT_EQ(result_.step, 8);
+    ASSERT_EQ(first.size(), 8u);
+    ASSERT_TRUE(fs::exists(gcray::io::train_checkpoint_path(root_ / "part", 8)));
+    for (const auto& [step, l] : first)
+        EXPECT_TRUE(gcray::test::bit_identical(l, whole.at(step))) << "step " << step;
+    TrainerSetup resume = setup("part", 20);
+    resume.resume = true;
+    resume.resume_stop_at_step = 0; // lifted
+    const auto second = run(resume);
+    EXPECT_EQ(result_.outcome, gcray::train::TrainOutcome::finished);
+    ASSERT_EQ(second.size(), 12u);
+    for (const auto& [step, l] : second)
+        EXPECT_TRUE(gcray::test::bit_identical(l, whole.at(step))) << "step " << step;
+    resume.resume_stop_at_step = 21;
+    EXPECT_THROW(run(resume), gcray::InvalidArgument);
+}
+
 TEST_F(TrainerTest, ResumeRefusesDamagedAndForeignCheckpoints) {
     run(setup("a", 5));
     // A fresh run into a folder that holds one is refused.
