@@ -52,7 +52,8 @@ const char* kHelp =
     "                             (default $GCRAY_WEIGHTS, else the source tree's weights/);\n"
     "                             images cropped around their masks, the sampler (all T DDPM\n"
     "                             steps, or --ddim-steps K), rays -> cameras, and the SDF's mesh\n"
-    "                             for the surface metrics. Rows are labelled as given.\n"
+    "                             for the surface metrics. Rows are labelled as given, with\n"
+    "                             the sampler: e.g. \"model:w (DDIM 20)\".\n"
     "  --ddim-steps K             the model's sampler: K deterministic DDIM steps (default 0 =\n"
     "                             DDPM)\n"
     "  --mesh-resolution G        the model's SDF lattice for its mesh (default 64; 0: no mesh,\n"
@@ -182,7 +183,11 @@ make_method(const std::string& spec, const io::ColmapOptions& colmap, ModelMetho
     if (spec == "model" || spec.rfind("model:", 0) == 0) {
         if (spec == "model:")
             throw UsageError("--method model:WEIGHTS needs a weights path");
-        model.label = spec;
+        // The sampler is part of the row's name: the same weights with two samplers are two
+        // methods (two reports of them can be merged).
+        model.label =
+            spec + (model.ddim_steps > 0 ? " (DDIM " + std::to_string(model.ddim_steps) + ")"
+                                         : std::string(" (DDPM)"));
         model.weights =
             io::trained_weights_file(weights_path(spec.size() > 6 ? spec.substr(6) : ""));
         return std::make_unique<ModelMethod>(model);

@@ -60,7 +60,7 @@ fi
 "$gcray" render --out "$tmp/ds" --procedural --seeds 0:2 --views 3 --size 48 >/dev/null 2>&1
 # A run folder names its weights (and its config.json is checked against them); the model's
 # meshes get the surface tables, the floor (no mesh) stays out of them.
-expect 0 "| model:$tmp/whole |" eval --data "$tmp/ds" --method "model:$tmp/whole" --method floor \
+expect 0 "| model:$tmp/whole (DDIM 5) |" eval --data "$tmp/ds" --method "model:$tmp/whole" --method floor \
     --views 2:3 --subsets 1 --ddim-steps 5 --mesh-resolution 24 --surface-samples 2000 \
     --markdown "$tmp/eval.md"
 grep -q "### F-score@0.05" "$tmp/eval.md" || { echo "FAIL: no surface tables"; fail=1; }
@@ -95,7 +95,7 @@ done
 expect 2 "exists" train --export "$tmp/whole" --out "$tmp/shipped"
 expect 0 "exported step" train --export "$tmp/whole" --out "$tmp/shipped" --overwrite
 expect 1 "needs --out" train --export "$tmp/whole"
-expect 0 "| model:$tmp/shipped |" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2 \
+expect 0 "| model:$tmp/shipped (DDIM 2) |" eval --data "$tmp/ds" --method "model:$tmp/shipped" --views 2 \
     --subsets 1 --ddim-steps 2 --mesh-resolution 0
 # --init-from: a new run from the exported weights goes on at their step (the schedule and the
 # data order continue) and starts where they left off, far below a fresh run's first losses.
