@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <sstream>
 
@@ -68,6 +69,17 @@ std::string eval_markdown(const eval::EvalResult& r, int decimals) {
     std::ostringstream out;
     table(out, r, "Rotation accuracy @15° (share of ordered view pairs)",
           [&](const eval::Aggregate& a) { return fixed(a.rotation_accuracy, decimals); });
+    // Coarser views of the same pairs, which still separate methods far from 15 degrees; "–"
+    // for a report that predates the pair angles.
+    auto pairs_cell = [](const std::function<std::string(const eval::RotationSummary&)>& f) {
+        return [f](const eval::Aggregate& a) {
+            return a.rotation_pairs.pairs > 0 ? f(a.rotation_pairs) : std::string("–");
+        };
+    };
+    table(out, r, "Rotation accuracy @30°",
+          pairs_cell([&](const eval::RotationSummary& s) { return fixed(s.acc_30, decimals); }));
+    table(out, r, "Median rotation error, degrees (a pair with a missing camera counts 180°)",
+          pairs_cell([](const eval::RotationSummary& s) { return fixed(s.median_deg, 1); }));
     table(out, r, "Translation accuracy @0.1 (normalised frame, cameras i >= 1)",
           [&](const eval::Aggregate& a) { return fixed(a.translation_accuracy, decimals); });
     table(out, r, "Camera-centre accuracy @0.1 (Umeyama-aligned, / scene scale)",
@@ -134,6 +146,14 @@ std::string eval_json(const eval::EvalResult& r) {
                            {"translation_accuracy", s.translation_accuracy},
                            {"centre_accuracy", s.centre_accuracy},
                            {"wall_s", s.wall_s}});
+        if (!s.rotation_errors_deg.empty()) {
+            // Hundredths of a degree: the angles are far coarser than that, and the full
+            // doubles would triple the report's size.
+            std::vector<double> rounded;
+            for (const double e : s.rotation_errors_deg)
+                rounded.push_back(std::round(e * 100.0) / 100.0);
+            subsets.back()["rotation_errors_deg"] = rounded;
+        }
         if (s.surface)
             subsets.back()["surface"] = {{"empty", s.surface_empty},
                                          {"chamfer_l1", distance_json(s.chamfer_l1)},
@@ -153,6 +173,11 @@ std::string eval_json(const eval::EvalResult& r) {
                               {"rotation_accuracy", a.rotation_accuracy},
                               {"translation_accuracy", a.translation_accuracy},
                               {"centre_accuracy", a.centre_accuracy}});
+        if (a.rotation_pairs.pairs > 0)
+            aggregates.back()["rotation_pairs"] = {{"pairs", a.rotation_pairs.pairs},
+                                                   {"acc_15", a.rotation_pairs.acc_15},
+                                                   {"acc_30", a.rotation_pairs.acc_30},
+                                                   {"median_deg", a.rotation_pairs.median_deg}};
         if (a.surfaces > 0)
             aggregates.back()["surface"] = {{"scored", a.surfaces},
                                             {"empty", a.empty_surfaces},
@@ -201,6 +226,13 @@ eval::EvalResult parse_eval_json(const std::string& text, const std::string& whe
             g.rotation_accuracy = a.at("rotation_accuracy").get<double>();
             g.translation_accuracy = a.at("translation_accuracy").get<double>();
             g.centre_accuracy = a.at("centre_accuracy").get<double>();
+            if (a.contains("rotation_pairs")) {
+                const auto& p = a.at("rotation_pairs");
+                g.rotation_pairs.pairs = p.at("pairs").get<int>();
+                g.rotation_pairs.acc_15 = p.at("acc_15").get<double>();
+                g.rotation_pairs.acc_30 = p.at("acc_30").get<double>();
+                g.rotation_pairs.median_deg = p.at("median_deg").get<double>();
+            }
             if (a.contains("surface")) {
                 const auto& f = a.at("surface");
                 g.surfaces = f.at("scored").get<int>();
@@ -227,6 +259,8 @@ eval::EvalResult parse_eval_json(const std::string& text, const std::string& whe
             x.translation_accuracy = s.at("translation_accuracy").get<double>();
             x.centre_accuracy = s.at("centre_accuracy").get<double>();
             x.wall_s = s.at("wall_s").get<double>();
+            if (s.contains("rotation_errors_deg"))
+                x.rotation_errors_deg = s.at("rotation_errors_deg").get<std::vector<double>>();
             if (s.contains("surface")) {
                 const auto& f = s.at("surface");
                 x.surface = true;

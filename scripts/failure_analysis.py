@@ -3,9 +3,11 @@
 
     scripts/failure_analysis.py REPORT.json DATA_DIR METHOD [--worst K]
 
-Prints Markdown: rotation acc@15 (and, where the method has meshes, F-score@0.05) per N and per
-object kind, then the K worst scenes by mean rotation accuracy over all their subsets (ties by
-F-score), one per line as `WORST scene_folder`, for scripts/failure-previews.sh to picture.
+Prints Markdown: rotation acc@15, the median pair rotation error (where the report keeps the
+pairs' angles) and, where the method has meshes, F-score@0.05, per N and per object kind; then
+the K worst scenes, one per line as `WORST scene_folder`, for scripts/failure-previews.sh to
+picture. Worst: the largest median pair error over all the scene's subsets (acc@15 ties at 0
+for most scenes of a method far from it), else the lowest mean acc@15; ties by F-score.
 
 Kinds: procedural scenes by colour (solid texture or uniform albedo: object.json's header, see
 model/scenes/procedural.hpp) and part count; mesh scenes by their mesh's name.
@@ -51,6 +53,7 @@ def main():
                  % (a.report, a.method, ", ".join(report["methods"])))
     kinds = {name: kind_of(os.path.join(a.data, name)) for name in report["scenes"]}
     has_surface = any("surface" in s for s in rows)
+    has_angles = all(s.get("rotation_errors_deg") for s in rows)
 
     def f05(s):
         return s["surface"]["f_score_05"] if "surface" in s else None
@@ -63,15 +66,23 @@ def main():
         by_kind[kinds[s["scene"]]].append(s)
         by_scene[s["scene"]].append(s)
 
+    def median_error(subsets):
+        # The upper median over the pairs, as gcray eval's tables give it.
+        angles = sorted(e for s in subsets for e in s["rotation_errors_deg"])
+        return angles[len(angles) // 2]
+
     def line(label, subsets):
-        cells = [label, str(len(subsets)), "%.3f" % mean([s["rotation_accuracy"] for s in subsets]),
-                 "%.3f" % mean([s["translation_accuracy"] for s in subsets])]
+        cells = [label, str(len(subsets)), "%.3f" % mean([s["rotation_accuracy"] for s in subsets])]
+        if has_angles:
+            cells.append("%.1f°" % median_error(subsets))
+        cells.append("%.3f" % mean([s["translation_accuracy"] for s in subsets]))
         if has_surface:
             cells.append("%.3f" % mean([f05(s) for s in subsets if f05(s) is not None]))
         return "| " + " | ".join(cells) + " |"
 
-    head = "| {} | subsets | rot acc@15 | trans acc@0.1 |" + (" F@0.05 |" if has_surface else "")
-    rule = "|---|---:|---:|---:|" + ("---:|" if has_surface else "")
+    head = ("| {} | subsets | rot acc@15 |" + (" median rot error |" if has_angles else "") +
+            " trans acc@0.1 |" + (" F@0.05 |" if has_surface else ""))
+    rule = "|---|---:|---:|" + ("---:|" if has_angles else "") + "---:|" + ("---:|" if has_surface else "")
     print("#### %s per N\n" % a.method)
     print(head.format("N"))
     print(rule)
@@ -86,7 +97,10 @@ def main():
     def badness(scene):
         subsets = by_scene[scene]
         fs = [f05(s) for s in subsets if f05(s) is not None]
-        return (mean([s["rotation_accuracy"] for s in subsets]), mean(fs) if fs else 0.0)
+        f = mean(fs) if fs else 0.0
+        if has_angles:
+            return (-median_error(subsets), f)
+        return (mean([s["rotation_accuracy"] for s in subsets]), f)
 
     worst = sorted(by_scene, key=badness)[: a.worst]
     print("\n#### The %d worst scenes of %s\n" % (len(worst), a.method))

@@ -60,25 +60,6 @@ struct RotationTally {
 
 } // namespace
 
-RotationSummary summarize_rotation_errors(std::vector<double> errors) {
-    RotationSummary s;
-    s.pairs = static_cast<int>(errors.size());
-    if (errors.empty())
-        return s;
-    std::size_t under_15 = 0, under_30 = 0;
-    for (const double e : errors) {
-        under_15 += e < 15.0 ? 1 : 0;
-        under_30 += e < 30.0 ? 1 : 0;
-    }
-    s.acc_15 = static_cast<double>(under_15) / static_cast<double>(errors.size());
-    s.acc_30 = static_cast<double>(under_30) / static_cast<double>(errors.size());
-    // The upper median (the element at size / 2).
-    const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
-    std::nth_element(errors.begin(), mid, errors.end());
-    s.median_deg = *mid;
-    return s;
-}
-
 eval::PartialScores score_rays(const std::vector<float>& rays, const data::TrainingScene& scene,
                                const data::Example& example, int S) {
     infer::CameraFromRaysOptions co;

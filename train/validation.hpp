@@ -20,13 +20,9 @@ namespace gcray::train {
 eval::PartialScores score_rays(const std::vector<float>& rays, const data::TrainingScene& scene,
                                const data::Example& example, int S);
 
-// Pair rotation errors (degrees) summarised as validation reports them: acc@15, acc@30 and the
-// upper median; all zero for none.
-struct RotationSummary {
-    int pairs = 0;
-    double acc_15 = 0, acc_30 = 0, median_deg = 0;
-};
-RotationSummary summarize_rotation_errors(std::vector<double> errors);
+// The pair-error summary validation and the diagnosis report (model/eval/evaluation.hpp).
+using eval::RotationSummary;
+using eval::summarize_rotation_errors;
 
 // The fixed subset of a validation scene for N views.
 std::vector<int> validation_views(const data::TrainingScene& scene, int n);

@@ -175,6 +175,25 @@ void score_subset_surface(const geom::TriangleMesh& predicted, const geom::Trian
 
 } // namespace
 
+RotationSummary summarize_rotation_errors(std::vector<double> errors) {
+    RotationSummary s;
+    s.pairs = static_cast<int>(errors.size());
+    if (errors.empty())
+        return s;
+    std::size_t under_15 = 0, under_30 = 0;
+    for (const double e : errors) {
+        under_15 += e < 15.0 ? 1 : 0;
+        under_30 += e < 30.0 ? 1 : 0;
+    }
+    s.acc_15 = static_cast<double>(under_15) / static_cast<double>(errors.size());
+    s.acc_30 = static_cast<double>(under_30) / static_cast<double>(errors.size());
+    // The upper median (the element at size / 2).
+    const auto mid = errors.begin() + static_cast<std::ptrdiff_t>(errors.size() / 2);
+    std::nth_element(errors.begin(), mid, errors.end());
+    s.median_deg = *mid;
+    return s;
+}
+
 std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
                                  const std::vector<std::string>& methods,
                                  const std::vector<int>& ns) {
@@ -184,10 +203,15 @@ std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
             Aggregate a;
             a.method = method;
             a.n = n;
+            std::vector<double> pair_errors;
+            bool all_pairs = true;
             for (const SubsetResult& r : subsets) {
                 if (r.method != method || r.n != n)
                     continue;
                 ++a.subsets;
+                all_pairs = all_pairs && !r.rotation_errors_deg.empty();
+                pair_errors.insert(pair_errors.end(), r.rotation_errors_deg.begin(),
+                                   r.rotation_errors_deg.end());
                 a.failed += r.status == "ok" ? 0 : 1;
                 a.cameras += r.n;
                 a.registered += r.registered;
@@ -206,6 +230,8 @@ std::vector<Aggregate> aggregate(const std::vector<SubsetResult>& subsets,
                     }
                 }
             }
+            if (all_pairs)
+                a.rotation_pairs = summarize_rotation_errors(std::move(pair_errors));
             if (a.subsets > 0) {
                 const double k = static_cast<double>(a.subsets);
                 a.rotation_accuracy /= k;
@@ -303,6 +329,7 @@ EvalResult evaluate(const std::vector<EvalScene>& scenes, const std::vector<Pose
                     r.rotation_accuracy = s.rotation_accuracy();
                     r.translation_accuracy = s.translation_accuracy();
                     r.centre_accuracy = s.centre_accuracy();
+                    r.rotation_errors_deg = s.rotation_errors_deg;
                     // A method with meshes whose prediction failed or threw scores an empty
                     // mesh: a miss, never a subset dropped from its surface means.
                     if (score_surface && scene.surface && (p.mesh || method->predicts_mesh()))

@@ -53,6 +53,14 @@ struct PartialScores {
     double centre_accuracy() const;
 };
 
+// Pair rotation errors (degrees) summarised: acc@15, acc@30 and the upper median (the element at
+// size / 2); all zero for none.
+struct RotationSummary {
+    int pairs = 0;
+    double acc_15 = 0, acc_30 = 0, median_deg = 0;
+};
+RotationSummary summarize_rotation_errors(std::vector<double> errors);
+
 // Scores a prediction in which some cameras may be missing (nullopt), against the ground truth of
 // the same subset in the same order. The registered cameras are scored with
 // metrics::rotation_accuracy, metrics::translation_accuracy (frame = the first registered camera
@@ -100,6 +108,9 @@ struct SubsetResult {
     std::string reason;
     int registered = 0;
     double rotation_accuracy = 0.0, translation_accuracy = 0.0, centre_accuracy = 0.0;
+    // PartialScores::rotation_errors_deg (N(N-1) angles; empty in reports written before they
+    // were kept), for medians and the worst scenes while a method is far from acc@15.
+    std::vector<double> rotation_errors_deg;
     double wall_s = 0.0;
     // Surface scores, when the method predicted a mesh and the scene has a GT surface.
     bool surface = false;
@@ -117,6 +128,9 @@ struct Aggregate {
     int cameras = 0;    // cameras asked for
     int registered = 0; // cameras predicted
     double rotation_accuracy = 0.0, translation_accuracy = 0.0, centre_accuracy = 0.0;
+    // Over the pairs of all subsets (summarize_rotation_errors); pairs = 0 when a subset lacks
+    // its angles (an older report), so a median is never of part of the subsets.
+    RotationSummary rotation_pairs;
     // Surfaces: `surfaces` subsets scored, `empty_surfaces` of them with an empty mesh. F-scores
     // and NC are means over all scored subsets (an empty mesh counts 0); CD-L1 and HD over the
     // non-empty ones.

@@ -32,8 +32,10 @@ for want in "### Rotation accuracy @15°" "### Translation accuracy @0.1" \
     "| gt-noise:20 |" "2 scenes, 2 subsets per scene and N"; do
     grep -qF -- "$want" <<<"$out" || { echo "FAIL: tables lack '$want': $out"; fail=1; }
 done
-[[ $(grep -c "| gt-noise | 1.000 | 1.000 |" <<<"$out") -eq 3 ]] ||
-    { echo "FAIL: noiseless gt-noise is not 1 in all three metric tables: $out"; fail=1; }
+[[ $(grep -c "| gt-noise | 1.000 | 1.000 |" <<<"$out") -eq 4 ]] ||
+    { echo "FAIL: noiseless gt-noise is not 1 in all four accuracy tables: $out"; fail=1; }
+grep -qF "| gt-noise | 0.0 | 0.0 |" <<<"$out" ||
+    { echo "FAIL: noiseless gt-noise's median rotation error is not 0: $out"; fail=1; }
 grep -q "eval: \[2/2\] proc_000001 gt-noise" "$tmp/err" || { echo "FAIL: no progress"; fail=1; }
 [[ "$(cat "$tmp/r.md")" == "$out" ]] || { echo "FAIL: --markdown differs from stdout"; fail=1; }
 grep -q '"format": "gcray.eval"' "$tmp/r.json" || { echo "FAIL: no JSON report"; fail=1; }

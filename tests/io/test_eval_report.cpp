@@ -1,6 +1,7 @@
 // Evaluation reports: the Markdown layout (one table per metric, a row per method, a column per
-// N, fixed decimals, "–" for an N without subsets), a JSON round trip that keeps every field,
-// and malformed JSON rejected with an error naming the source.
+// N, fixed decimals, "–" for an N without subsets or, in the pair-angle tables, for a method
+// whose subsets lack their angles), a JSON round trip that keeps every field (the angles to a
+// hundredth of a degree), and malformed JSON rejected with an error naming the source.
 #include "io/eval_report.hpp"
 #include "runtime/error.hpp"
 
@@ -29,10 +30,12 @@ e::EvalResult sample_result() {
     a.views = {0, 1};
     a.registered = 2;
     a.rotation_accuracy = a.translation_accuracy = a.centre_accuracy = 1.0;
+    a.rotation_errors_deg = {1.234, 2.0};
     e::SubsetResult b = a;
     b.n = 3;
     b.views = {0, 1, 2};
     b.registered = 3;
+    b.rotation_errors_deg = {0.5, 1, 1.5, 2, 2.5, 3};
     e::SubsetResult c = a;
     c.method = "colmap";
     c.status = "no_model";
@@ -40,15 +43,18 @@ e::EvalResult sample_result() {
     c.registered = 0;
     c.rotation_accuracy = c.translation_accuracy = c.centre_accuracy = 0.0;
     c.wall_s = 0.25;
+    c.rotation_errors_deg = {180, 180};
     e::SubsetResult d = b;
     d.method = "colmap";
     d.registered = 2;
+    d.rotation_errors_deg = {3, 14, 40, 100, 180, 180};
     d.rotation_accuracy = 1.0 / 3.0;
     d.translation_accuracy = 0.5;
     d.centre_accuracy = 2.0 / 3.0;
     // The model row has surfaces: one scored mesh and one empty one (infinite distances).
     e::SubsetResult m = a;
     m.method = "model";
+    m.rotation_errors_deg.clear(); // as in a report written before the angles were kept
     m.surface = true;
     m.chamfer_l1 = 0.04;
     m.hausdorff = 0.2;
@@ -92,6 +98,19 @@ TEST(EvalReport, MarkdownTables) {
     EXPECT_NE(text.find("| colmap | 0.00 | 0.67 |"), std::string::npos) << text; // centre
     EXPECT_NE(text.find("| colmap | 0/2 (1) | 2/3 (0) |"), std::string::npos) << text; // views
     EXPECT_NE(text.find("- a note"), std::string::npos);
+    // The pair-angle tables: acc@30 and the upper median over all pairs of an N.
+    const std::size_t at30 = text.find("### Rotation accuracy @30°");
+    ASSERT_NE(at30, std::string::npos) << text;
+    const std::size_t median = text.find("### Median rotation error");
+    ASSERT_NE(median, std::string::npos) << text;
+    const std::string t30 = text.substr(at30, median - at30);
+    EXPECT_NE(t30.find("| gt-noise:0 | 1.00 | 1.00 |"), std::string::npos) << t30;
+    EXPECT_NE(t30.find("| colmap | 0.00 | 0.33 |"), std::string::npos) << t30;
+    EXPECT_NE(t30.find("| model | – | – |"), std::string::npos) << t30;
+    const std::string tm = text.substr(median, text.find("###", median + 3) - median);
+    EXPECT_NE(tm.find("| gt-noise:0 | 2.0 | 2.0 |"), std::string::npos) << tm;
+    EXPECT_NE(tm.find("| colmap | 180.0 | 100.0 |"), std::string::npos) << tm;
+    EXPECT_NE(tm.find("| model | – | – |"), std::string::npos) << tm;
     // Surface tables hold only the methods with surfaces; an N whose only mesh was empty has no
     // distance mean, while its F-score counts the miss as 0.
     EXPECT_NE(text.find("### F-score@0.05"), std::string::npos) << text;
@@ -132,7 +151,17 @@ TEST(EvalReport, JsonRoundTrip) {
         EXPECT_EQ(back.subsets[i].translation_accuracy, r.subsets[i].translation_accuracy);
         EXPECT_EQ(back.subsets[i].centre_accuracy, r.subsets[i].centre_accuracy);
         EXPECT_EQ(back.subsets[i].wall_s, r.subsets[i].wall_s);
+        ASSERT_EQ(back.subsets[i].rotation_errors_deg.size(),
+                  r.subsets[i].rotation_errors_deg.size());
+        for (size_t k = 0; k < r.subsets[i].rotation_errors_deg.size(); ++k)
+            EXPECT_NEAR(back.subsets[i].rotation_errors_deg[k], r.subsets[i].rotation_errors_deg[k],
+                        0.005);
     }
+    EXPECT_EQ(back.subsets[0].rotation_errors_deg[0], 1.23); // hundredths
+    EXPECT_EQ(back.aggregates[3].rotation_pairs.pairs, 6);
+    EXPECT_EQ(back.aggregates[3].rotation_pairs.median_deg, 100.0);
+    EXPECT_EQ(back.aggregates[3].rotation_pairs.acc_30, 1.0 / 3.0);
+    EXPECT_EQ(back.aggregates[5].rotation_pairs.pairs, 0); // the model's subsets lack angles
     ASSERT_EQ(back.aggregates.size(), 6u);
     EXPECT_EQ(back.aggregates[3].method, "colmap");
     EXPECT_EQ(back.aggregates[3].n, 3);

@@ -256,7 +256,15 @@ TEST(Evaluation, DroppingSourceGivesExactAggregates) {
         EXPECT_NEAR(a.translation_accuracy, (n - 2.0) / (n - 1.0), 1e-12) << "N=" << a.n;
         EXPECT_NEAR(a.centre_accuracy, n == 2 ? 0.0 : (n - 1.0) / n, 1e-12) << "N=" << a.n;
         EXPECT_EQ(a.registered, a.cameras - a.subsets);
+        // Every pair's angle is kept: the pooled acc@15 is the mean of the subsets' (equal pair
+        // counts), the 2/N of pairs with the dropped camera count 180, the others 0, so the upper
+        // median is 180 up to N = 4 and 0 beyond.
+        EXPECT_EQ(a.rotation_pairs.pairs, a.subsets * a.n * (a.n - 1)) << "N=" << a.n;
+        EXPECT_NEAR(a.rotation_pairs.acc_15, a.rotation_accuracy, 1e-12) << "N=" << a.n;
+        EXPECT_EQ(a.rotation_pairs.median_deg > 90.0, a.n <= 4) << "N=" << a.n;
     }
+    for (const e::SubsetResult& s : r.subsets)
+        EXPECT_EQ(s.rotation_errors_deg.size(), static_cast<std::size_t>(s.n * (s.n - 1)));
 }
 
 // Two methods run apart and merged give the joint run's aggregates; reports of another protocol
@@ -281,7 +289,17 @@ TEST(Evaluation, MergedReportsEqualTheJointRun) {
         EXPECT_DOUBLE_EQ(x.rotation_accuracy, y.rotation_accuracy);
         EXPECT_DOUBLE_EQ(x.translation_accuracy, y.translation_accuracy);
         EXPECT_DOUBLE_EQ(x.centre_accuracy, y.centre_accuracy);
+        EXPECT_EQ(x.rotation_pairs.pairs, y.rotation_pairs.pairs);
+        EXPECT_DOUBLE_EQ(x.rotation_pairs.median_deg, y.rotation_pairs.median_deg);
+        EXPECT_DOUBLE_EQ(x.rotation_pairs.acc_30, y.rotation_pairs.acc_30);
     }
+    // A part whose subsets lack their angles (an older report) leaves its medians unknown.
+    e::EvalResult old = b;
+    for (e::SubsetResult& s : old.subsets)
+        s.rotation_errors_deg.clear();
+    EXPECT_EQ(
+        e::merge_results({a, old}, {"a.json", "b.json"}).aggregates.back().rotation_pairs.pairs, 0);
+    EXPECT_GT(m.aggregates[0].rotation_pairs.pairs, 0);
     EXPECT_GT(m.aggregates[0].rotation_accuracy, 0.0); // the noisy rows are not all zero
     EXPECT_LT(m.aggregates[0].rotation_accuracy, 1.0);
 
