@@ -84,10 +84,15 @@ std::vector<float> SdfGridEvaluator::evaluate_near_surface(Context& ctx, net::GC
             xyz[3 * k + 1] = std::fma(static_cast<float>((i / g) % g), step, -L);
             xyz[3 * k + 2] = std::fma(static_cast<float>(i / (g * g)), step, -L);
         }
-        ctx.write(points_, xyz.data(), xyz.size() * sizeof(float));
-        ops::sdf_forward(ctx, net.sdf().desc(1), values_, nullptr, points_, scene,
-                         net.sdf().params(), static_cast<int>(n));
-        ctx.read(values_, out.data(), n * sizeof(float));
+        // The first n rows of the buffers, which may be larger (kept from a bigger pass or an
+        // earlier scene): reads and writes must match the tensor's size.
+        const auto rows = static_cast<std::int64_t>(n);
+        const Tensor points = points_.slice(0, {rows, 3});
+        const Tensor values = values_.slice(0, {rows});
+        ctx.write(points, xyz.data(), xyz.size() * sizeof(float));
+        ops::sdf_forward(ctx, net.sdf().desc(1), values, nullptr, points, scene, net.sdf().params(),
+                         static_cast<int>(n));
+        ctx.read(values, out.data(), n * sizeof(float));
     };
     return near_surface_lattice(G, static_cast<double>(step), evaluate_points, options, stats);
 }

@@ -61,9 +61,13 @@ fi
 # A run folder names its weights (and its config.json is checked against them); the model's
 # meshes get the surface tables, the floor (no mesh) stays out of them.
 expect 0 "| model:$tmp/whole (DDIM 5) |" eval --data "$tmp/ds" --method "model:$tmp/whole" --method floor \
-    --views 2:3 --subsets 1 --ddim-steps 5 --mesh-resolution 24 --surface-samples 2000 \
-    --markdown "$tmp/eval.md"
+    --views 2:3 --subsets 2 --ddim-steps 5 --mesh-resolution 24 --surface-samples 2000 \
+    --markdown "$tmp/eval.md" --out "$tmp/eval.json"
 grep -q "### F-score@0.05" "$tmp/eval.md" || { echo "FAIL: no surface tables"; fail=1; }
+# Every subset's prediction came through, its mesh included (one evaluator serves them all).
+if grep -q '"status": "error"' "$tmp/eval.json"; then
+    echo "FAIL: model subsets failed: $(grep -m1 '"reason"' "$tmp/eval.json")"; fail=1
+fi
 awk '/### F-score@0.05/,/^$/' "$tmp/eval.md" | sed 1d | grep -q '^| floor' &&
     { echo "FAIL: the floor has a surface row"; fail=1; }
 grep -q "floor predicts no mesh" "$tmp/eval.md" || { echo "FAIL: no note on the floor"; fail=1; }

@@ -233,6 +233,11 @@ TEST(InferSdfGrid, MatchesThePointKernelForOneSceneOfABatch) {
     EXPECT_TRUE(bit_identical(near, got));
     EXPECT_EQ(stats.exact, n);
     EXPECT_EQ(stats.passes, 3);
+    // Reused after that larger pass (its buffers now hold more points than the next pass asks
+    // for, as in `gcray eval`'s one evaluator over many subsets): a fresh evaluator's values.
+    infer::SdfGridEvaluator fresh(ctx, G, L);
+    EXPECT_TRUE(bit_identical(grid.evaluate_near_surface(ctx, t.net, s, 0),
+                              fresh.evaluate_near_surface(ctx, t.net, s, 0)));
     EXPECT_THROW(grid.evaluate_near_surface(ctx, t.net, s, 2), InvalidArgument);
 
     EXPECT_THROW(grid.evaluate(ctx, t.net, s, 2), InvalidArgument);

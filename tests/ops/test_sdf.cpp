@@ -543,12 +543,15 @@ TEST_P(SdfBackwardFd, MatchesFiniteDifferences) {
     }
 }
 
+// Each decoder shape (C, reduce, H, L) is a program of its own, compiled on first use, so the
+// suites below reuse kShapes' decoders with their own point counts, resolutions and bounds:
+// a cold kernel cache (CI) compiles each once.
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfBackwardFd,
                          ::testing::Values(Shape{13, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f},
                                            Shape{13, 16, 8, TriplaneReduce::sum, 64, 2, 1.f},
                                            Shape{13, 5, 8, TriplaneReduce::concat, 13, 1, 1.f},
-                                           Shape{7, 4, 8, TriplaneReduce::sum, 256, 2, 1.f},
-                                           Shape{13, 3, 8, TriplaneReduce::concat, 16, 4, 1.f}),
+                                           Shape{7, 16, 8, TriplaneReduce::sum, 256, 2, 1.f},
+                                           Shape{13, 8, 8, TriplaneReduce::concat, 32, 4, 1.f}),
                          [](const auto& pi) { return name_of(pi.param); });
 
 // The host's analytic backward is itself checked against differences, so that the larger
@@ -963,8 +966,8 @@ TEST_P(SdfBatch, MatchesHostPerSceneAndSeparateCalls) {
 
 INSTANTIATE_TEST_SUITE_P(Shapes, SdfBatch,
                          ::testing::Values(Shape{301, 16, 9, TriplaneReduce::sum, 64, 2, 1.f},
-                                           Shape{301, 5, 8, TriplaneReduce::concat, 24, 3, 1.5f},
-                                           Shape{301, 8, 9, TriplaneReduce::sum, 256, 1, 1.f}),
+                                           Shape{301, 3, 8, TriplaneReduce::concat, 24, 3, 1.5f},
+                                           Shape{301, 16, 9, TriplaneReduce::sum, 256, 2, 1.f}),
                          [](const auto& pi) { return "B3_" + name_of(pi.param); });
 
 // The batched backward against central differences of the batched host loss (scenes share the
@@ -1021,7 +1024,7 @@ TEST(SdfBatch, RepeatsAreBitIdentical) {
 
 TEST(SdfBatch, RejectsTensorsSizedForOneScene) {
     Context& ctx = test::context();
-    const Problem pr = make_problem({10, 3, 8, TriplaneReduce::sum, 16, 2, 1.f}, 1401, 1);
+    const Problem pr = make_problem({10, 3, 8, TriplaneReduce::sum, 64, 2, 1.f}, 1401, 1);
     const Device dev = upload(ctx, pr); // one scene's planes and points
     SdfDesc two = pr.d;
     two.plane.batch = 2;
