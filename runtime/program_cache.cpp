@@ -10,7 +10,11 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <sstream>
+
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 namespace gcray {
@@ -63,6 +67,46 @@ std::string ProgramCache::key(const std::string& source,
            hex64(fnv1a64(source)) + "|" + join_options(defines);
 }
 
+std::string ProgramCache::binary_path(const std::string& k) const {
+    return (fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin")).string();
+}
+
+std::string ProgramCache::lock_path(const std::string& k) const {
+    return (fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".lock")).string();
+}
+
+namespace {
+
+// An exclusive flock on a file, held for its lifetime (the kernel drops it if the process dies).
+// A lock that cannot be taken (a read-only directory) leaves held() false: the caller then
+// builds without it, as before there were locks.
+class FileLock {
+  public:
+    explicit FileLock(const std::string& path) {
+        std::error_code ec;
+        fs::create_directories(fs::path(path).parent_path(), ec);
+        fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+        if (fd_ >= 0 && ::flock(fd_, LOCK_EX) != 0) {
+            ::close(fd_);
+            fd_ = -1;
+        }
+    }
+    FileLock(const FileLock&) = delete;
+    FileLock& operator=(const FileLock&) = delete;
+    ~FileLock() {
+        if (fd_ >= 0) {
+            ::flock(fd_, LOCK_UN);
+            ::close(fd_);
+        }
+    }
+    bool held() const { return fd_ >= 0; }
+
+  private:
+    int fd_ = -1;
+};
+
+} // namespace
+
 const cl::Program& ProgramCache::get(const std::string& family,
                                      const std::vector<std::string>& defines) {
     return get_source(family, kernel_source(family), defines);
@@ -80,6 +124,15 @@ const cl::Program& ProgramCache::get_source(const std::string& label, const std:
     cl::Program p;
     if (disk_.enabled)
         p = load_binary(k, options);
+    std::optional<FileLock> lock;
+    if (p() == nullptr && disk_.enabled) {
+        // Missing: take the key's lock and look again, since another process may have been
+        // building it (a program takes seconds to compile, and a cold cache shared by parallel
+        // processes would otherwise compile each program once per process).
+        lock.emplace(lock_path(k));
+        if (lock->held())
+            p = load_binary(k, options);
+    }
     if (p() != nullptr) {
         ++disk_hits_;
     } else {
@@ -116,8 +169,7 @@ cl::Program ProgramCache::build(const std::string& label, const std::string& sou
 }
 
 cl::Program ProgramCache::load_binary(const std::string& k, const std::string& options) {
-    const fs::path path = fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin");
-    std::ifstream in(path, std::ios::binary);
+    std::ifstream in(binary_path(k), std::ios::binary);
     if (!in)
         return {};
     // The file starts with the full key so that a hash collision can never load a wrong binary.
@@ -149,7 +201,7 @@ void ProgramCache::store_binary(const cl::Program& p, const std::string& k) {
     // A cache write that fails is not an error: the program is built and in memory already.
     std::error_code ec;
     fs::create_directories(disk_.directory, ec);
-    const fs::path path = fs::path(disk_.directory) / (hex64(fnv1a64(k)) + ".clbin");
+    const fs::path path = binary_path(k);
     const fs::path tmp = path.string() + ".tmp" + std::to_string(::getpid());
     {
         std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

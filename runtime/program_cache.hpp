@@ -42,6 +42,11 @@ class ProgramCache {
 
     // The cache key for a source and option set; exposed so tests can check its properties.
     std::string key(const std::string& source, const std::vector<std::string>& defines) const;
+    // The on-disk files of a key: its binary and the lock a builder of it holds, so that
+    // processes sharing the directory (parallel tests, batch jobs on a cold cache) build each
+    // program once: the others wait on the lock and load the binary.
+    std::string binary_path(const std::string& key) const;
+    std::string lock_path(const std::string& key) const;
 
   private:
     cl::Program build(const std::string& label, const std::string& source,

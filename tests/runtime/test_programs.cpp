@@ -1,14 +1,22 @@
 // Program building and caching: build failures carry the log; keys ignore define order; the
-// in-memory and on-disk caches serve repeats; GCRAY_KERNEL_DIR overrides embedded sources.
+// in-memory and on-disk caches serve repeats; a build in progress elsewhere is waited for, not
+// repeated; GCRAY_KERNEL_DIR overrides embedded sources.
 #include "runtime/context.hpp"
 #include "runtime/kernel_sources.hpp"
 #include "tests/support/test_context.hpp"
 
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <thread>
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
 
 using namespace gcray;
 namespace fs = std::filesystem;
@@ -82,6 +90,63 @@ TEST(Programs, DiskCacheRoundTripsABinary) {
     unsetenv("GCRAY_PROGRAM_CACHE");
     unsetenv("GCRAY_CACHE_DIR");
     fs::remove_all(dir);
+}
+
+// A builder of a program holds its key's lock file; another process (here a thread with its own
+// context) that misses the binary waits on the lock and then loads what the builder stored
+// instead of compiling the program again.
+TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
+    const fs::path root =
+        fs::temp_directory_path() / ("gcray-cache-lock-test-" + std::to_string(getpid()));
+    fs::remove_all(root);
+    const std::string src =
+        "__kernel void thrice(__global float* x, const uint x_off, const int n) {"
+        " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 3.0f; }";
+    setenv("GCRAY_PROGRAM_CACHE", "on", 1);
+    // The binary a builder would store, made in a directory of its own.
+    setenv("GCRAY_CACHE_DIR", (root / "made").c_str(), 1);
+    std::string key, made, wanted, lock;
+    {
+        Context maker;
+        maker.kernel_from_source("lock", src, "thrice");
+        key = maker.programs().key(src, {});
+        made = maker.programs().binary_path(key);
+    }
+    ASSERT_TRUE(fs::exists(made));
+    setenv("GCRAY_CACHE_DIR", (root / "shared").c_str(), 1);
+    Context probe;
+    wanted = probe.programs().binary_path(key);
+    lock = probe.programs().lock_path(key);
+    fs::create_directories(root / "shared");
+    // "The builder": holds the lock while the waiter starts.
+    const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT, 0644);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+    std::atomic<bool> done{false};
+    std::size_t builds = 99, hits = 99;
+    std::vector<float> out;
+    std::thread waiter([&] {
+        Context c;
+        const Kernel& k = c.kernel_from_source("lock", src, "thrice");
+        builds = c.programs().builds();
+        hits = c.programs().disk_hits();
+        Tensor t = test::upload(c, {1.f, 2.f});
+        c.launch(k, Range(2), Range(1), t, 2);
+        out = test::download(c, t);
+        done = true;
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    EXPECT_FALSE(done) << "the waiter did not wait for the lock";
+    fs::copy_file(made, wanted); // the builder stores its binary, then lets go
+    ::flock(fd, LOCK_UN);
+    ::close(fd);
+    waiter.join();
+    EXPECT_EQ(builds, 0u);
+    EXPECT_EQ(hits, 1u);
+    EXPECT_EQ(out, (std::vector<float>{3.f, 6.f}));
+    unsetenv("GCRAY_PROGRAM_CACHE");
+    unsetenv("GCRAY_CACHE_DIR");
+    fs::remove_all(root);
 }
 
 TEST(Programs, KernelDirOverridesEmbeddedSource) {
