@@ -214,6 +214,7 @@ make_method(const std::string& spec, const io::ColmapOptions& colmap, ModelMetho
 eval::EvalScene load_eval_scene(const fs::path& folder, bool surface) {
     io::LoadOptions load;
     load.read_images = false;
+    load.read_mesh = surface; // mesh.ply: the GT surface of a scene rendered from a mesh
     const io::LoadedScene loaded = io::load_scene(folder, load);
     eval::EvalScene s;
     s.name = folder.filename().string();

@@ -68,6 +68,12 @@ grep -q "### F-score@0.05" "$tmp/eval.md" || { echo "FAIL: no surface tables"; f
 if grep -q '"status": "error"' "$tmp/eval.json"; then
     echo "FAIL: model subsets failed: $(grep -m1 '"reason"' "$tmp/eval.json")"; fail=1
 fi
+# A scene rendered from a mesh is scored against its mesh.ply (a closed tetrahedron here).
+printf 'OFF\n4 4 0\n0.6 0.6 0.6\n-0.6 -0.6 0.6\n-0.6 0.6 -0.6\n0.6 -0.6 -0.6\n3 0 1 2\n3 0 3 1\n3 0 2 3\n3 1 3 2\n' \
+    >"$tmp/tetra.off"
+"$gcray" render --out "$tmp/meshds" --mesh "$tmp/tetra.off" --views 3 --size 48 >/dev/null 2>&1
+expect 0 "### F-score@0.05" eval --data "$tmp/meshds" --method "model:$tmp/whole" --views 2 \
+    --subsets 1 --ddim-steps 2 --mesh-resolution 24 --surface-samples 2000
 awk '/### F-score@0.05/,/^$/' "$tmp/eval.md" | sed 1d | grep -q '^| floor' &&
     { echo "FAIL: the floor has a surface row"; fail=1; }
 grep -q "floor predicts no mesh" "$tmp/eval.md" || { echo "FAIL: no note on the floor"; fail=1; }
