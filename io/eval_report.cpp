@@ -148,7 +148,9 @@ std::string eval_json(const eval::EvalResult& r) {
                            {"wall_s", s.wall_s}});
         if (!s.rotation_errors_deg.empty()) {
             // Hundredths of a degree: the angles are far coarser than that, and the full
-            // doubles would triple the report's size.
+            // doubles would triple the report's size. So aggregates recomputed from a read
+            // report (--merge) may count a pair within 0.005 degrees of 30 differently in acc@30;
+            // acc@15 is kept per subset at full precision.
             std::vector<double> rounded;
             for (const double e : s.rotation_errors_deg)
                 rounded.push_back(std::round(e * 100.0) / 100.0);
