@@ -224,10 +224,13 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
     StepIO io(ctx);
     Interval acc;
     std::future<Prepared> next;
-    if (step < options.steps)
+    // The last step of this leg: the schedule's end, or the step budget before it (the schedule,
+    // and so the learning rates, still run to options.steps).
+    const std::int64_t last = options.stop_at_step > 0 ? options.stop_at_step : options.steps;
+    if (step < last)
         next = launch(step + 1);
-    result.outcome = TrainOutcome::finished;
-    while (step < options.steps) {
+    result.outcome = last < options.steps ? TrainOutcome::step_budget : TrainOutcome::finished;
+    while (step < last) {
         if (stop_requested()) {
             result.outcome = TrainOutcome::stopped;
             break;
@@ -236,15 +239,11 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
             result.outcome = TrainOutcome::budget;
             break;
         }
-        if (options.stop_at_step > 0 && step >= options.stop_at_step) {
-            result.outcome = TrainOutcome::step_budget;
-            break;
-        }
         const Clock::time_point t0 = Clock::now();
         Prepared prepared = next.get();
         const double wait_ms = 1e3 * seconds_since(t0);
         ++step;
-        if (step < options.steps)
+        if (step < last)
             next = launch(step + 1);
         const net::BatchSize s = prepared.batch.size;
 
@@ -277,7 +276,7 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
         acc.wait_ms += wait_ms;
         ++acc.steps;
 
-        if (step % options.log_every == 0 || step == options.steps) {
+        if (step % options.log_every == 0 || step == last) {
             TrainRecord r;
             r.step = step;
             r.time_s = time_s();
@@ -291,8 +290,6 @@ TrainResult run_training(Context& ctx, const TrainerSetup& setup) {
             r.data_ms = acc.data_ms / acc.steps;
             r.wait_ms = acc.wait_ms / acc.steps;
             log.add(r);
-            const std::int64_t last =
-                options.stop_at_step > 0 ? options.stop_at_step : options.steps;
             double remaining = static_cast<double>(last - step) / std::max(1e-9, r.steps_per_s);
             if (options.hours > 0)
                 remaining = std::min(remaining, options.hours * 3600.0 - r.time_s);
