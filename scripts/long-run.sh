@@ -11,7 +11,9 @@
 # RUN/at-<H>h.step), so the 2-hour point the ablations are compared with survives the main run's
 # later checkpoints. The ablations train to main's step at H hours (--stop-at-step), not for H
 # hours of wall time: on a shared machine the same hours buy a different number of steps, and
-# the comparison is meant to be at equal work. Runs go to
+# the comparison is meant to be at equal work. On a machine that lost main's run folder,
+# `long-run.sh main 2` trains main again to that step, for the checkpoint the ablations are
+# measured against. Runs go to
 # $GCRAY_RUNS (default /var/tmp/gcray-runs/long/ARM), data to $GCRAY_DATA (/var/tmp/gcray-data).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -31,14 +33,26 @@ case "$arm" in
   nosurf) extra+=(--no-surface-loss) ;;
   *) echo "unknown arm $arm (main, nosdf, nosurf)" >&2; exit 1 ;;
 esac
-budget=(--hours "$hours")
-if [[ "$arm" != main ]]; then
-  step_file="$runs/main/at-${hours}h.step"
-  [[ -f "$step_file" ]] || { echo "long-run: $step_file is missing (run main to $hours h first)" >&2; exit 1; }
-  budget=(--stop-at-step "$(cat "$step_file")")
-fi
 mkdir -p "$runs"
 run="$runs/$arm"
+step_file="$runs/main/at-${hours}h.step"
+# The shipped run's first leg stopped at its 2-hour budget at step 14542 (the validation record
+# at its end in weights/log.jsonl): on a machine that lost the run folders this is main's step.
+if [[ ! -f "$step_file" && "$hours" == 2 ]]; then
+  mkdir -p "$runs/main"
+  echo 14542 >"$step_file"
+  echo "long-run: $step_file is missing; wrote the shipped run's step at 2 h (14542)"
+fi
+budget=(--hours "$hours")
+if [[ "$arm" != main ]]; then
+  [[ -f "$step_file" ]] || { echo "long-run: $step_file is missing (run main to $hours h first)" >&2; exit 1; }
+  budget=(--stop-at-step "$(cat "$step_file")")
+elif [[ -f "$step_file" && ! -f "$run/at-${hours}h.safetensors" && "$hours" == 2 ]]; then
+  # Main's 2-hour checkpoint was lost with its run folder: train main again to the same step
+  # (the same seed and data give the same run, bit for bit), so the ablations' comparison and
+  # eval rows have the checkpoint they are measured against.
+  budget=(--stop-at-step "$(cat "$step_file")")
+fi
 console="$runs/$arm.console.log"
 if [[ ! -f "$run/options.json" ]]; then
   # Render what the data split lacks with one worker per core (shards already there are kept).
