@@ -16,3 +16,7 @@ target_link_libraries(gcray_io PUBLIC gcray_model
                                        VTK::FiltersCore VTK::IOPLY VTK::IOGeometry
                                        $<BUILD_INTERFACE:gcray_warnings>)
 set_target_properties(gcray_io PROPERTIES LINKER_LANGUAGE CXX)
+# nlohmann/json and Eigen are most of a typical io/ file's compile: parsed once.
+target_precompile_headers(gcray_io PRIVATE <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry>
+                          <filesystem> <vector> <string> <sstream> <cmath> <algorithm>
+                          "${PROJECT_SOURCE_DIR}/runtime/context.hpp")

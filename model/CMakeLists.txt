@@ -16,3 +16,6 @@ target_link_libraries(gcray_model PUBLIC gcray_runtime Eigen3::Eigen ${OpenCV_LI
                                           $<BUILD_INTERFACE:gcray_warnings>)
 target_include_directories(gcray_model SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 set_target_properties(gcray_model PROPERTIES LINKER_LANGUAGE CXX)
+# Eigen and the runtime's context are half of a typical model/ file's compile: parsed once.
+target_precompile_headers(gcray_model PRIVATE <Eigen/Core> <Eigen/Geometry> <vector> <string>
+                          <cmath> <algorithm> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")

@@ -34,6 +34,10 @@ target_link_libraries(gcray_runtime PUBLIC OpenCL::OpenCL PRIVATE $<BUILD_INTERF
 target_compile_definitions(gcray_runtime PUBLIC CL_TARGET_OPENCL_VERSION=120
                                                 CL_USE_DEPRECATED_OPENCL_1_2_APIS)
 set_target_properties(gcray_runtime PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME runtime)
+# The OpenCL C++ bindings and the context, parsed once for the library rather than in each file
+# (a clean build is what CI pays for: docs/ci.md).
+target_precompile_headers(gcray_runtime PRIVATE <vector> <string> <map> <cstdint>
+                          "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
 
 include(GNUInstallDirs)
 install(TARGETS gcray_runtime EXPORT gcrayTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -30,7 +30,7 @@ DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
     const std::string m = mode ? mode : "auto";
     if (m == "on")
         p.enabled = true;
-    else if (m == "off")
+    else if (m == "off" || m == "locks")
         p.enabled = false;
     else
         // PoCL's own cache (POCL_CACHE_DIR) still re-reads and links each program's LLVM
@@ -38,6 +38,7 @@ DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
         // the README's reconstruct (6 photos, DDIM 1, AMD EPYC 2 cores, training beside it):
         // device set-up 0.27 -> 0.11 s and the first sampler step 1.0 -> 0.2 s.
         p.enabled = !device.is_nvidia();
+    p.lock_builds = p.enabled || m == "locks";
     if (const char* dir = std::getenv("GCRAY_CACHE_DIR"); dir && *dir)
         p.directory = dir;
     else if (const char* xdg = std::getenv("XDG_CACHE_HOME"); xdg && *xdg)
@@ -45,7 +46,7 @@ DiskCachePolicy DiskCachePolicy::from_environment(const DeviceInfo& device) {
     else if (const char* home = std::getenv("HOME"); home && *home)
         p.directory = std::string(home) + "/.cache/gcray";
     else
-        p.enabled = false;
+        p.enabled = p.lock_builds = false;
     return p;
 }
 
@@ -125,12 +126,13 @@ const cl::Program& ProgramCache::get_source(const std::string& label, const std:
     if (disk_.enabled)
         p = load_binary(k, options);
     std::optional<FileLock> lock;
-    if (p() == nullptr && disk_.enabled) {
+    if (p() == nullptr && disk_.lock_builds) {
         // Missing: take the key's lock and look again, since another process may have been
         // building it (a program takes seconds to compile, and a cold cache shared by parallel
-        // processes would otherwise compile each program once per process).
+        // processes would otherwise compile each program once per process). Without binaries,
+        // the build below then finds the driver's cache filled by the one before.
         lock.emplace(lock_path(k));
-        if (lock->held())
+        if (lock->held() && disk_.enabled)
             p = load_binary(k, options);
     }
     if (p() != nullptr) {

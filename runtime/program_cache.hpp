@@ -13,12 +13,21 @@ namespace gcray {
 
 // Where compiled binaries are kept between runs for drivers that keep none of their own.
 struct DiskCachePolicy {
-    bool enabled = false;
+    bool enabled = false;     // store and load program binaries in `directory`
+    bool lock_builds = false; // a process building a program holds its key's lock file there
     std::string directory;
-    // From the environment: GCRAY_PROGRAM_CACHE=on|off|auto (auto: off for NVIDIA, which has
-    // its compute cache; on elsewhere, PoCL included: its POCL_CACHE_DIR keeps compiled kernels
-    // but a build from source still links the program's bitcode) and GCRAY_CACHE_DIR (default
+    // From the environment: GCRAY_PROGRAM_CACHE=on|off|locks|auto and GCRAY_CACHE_DIR (default
     // $XDG_CACHE_HOME/gcray or ~/.cache/gcray).
+    //   on     binaries and locks;
+    //   locks  no binaries, but one process at a time builds a program (the others then build it
+    //          from the driver's own cache, which the first one filled);
+    //   off    nothing on disk;
+    //   auto   off for NVIDIA, which has its compute cache; on elsewhere, PoCL included: its
+    //          POCL_CACHE_DIR keeps compiled kernels but a build from source still links the
+    //          program's bitcode.
+    // On PoCL, reading a binary back (to store it) compiles a generic work-group function of
+    // every kernel in the program, which a cold run never uses: `locks` is the cheaper mode for
+    // one-off cold runs such as CI's test suite (scripts/test.sh).
     static DiskCachePolicy from_environment(const DeviceInfo& device);
 };
 

@@ -12,6 +12,9 @@ fi
 "$root/scripts/install-deps.sh" "${deps_args[@]}"
 "$root/scripts/build.sh" "${cmake_args[@]}"
 source "$root/scripts/env.sh"
+# No program binaries stored: on a cold cache (CI) PoCL would compile a generic work-group
+# function of every kernel to hand each binary out, and no test launches those (docs/ci.md).
+export GCRAY_PROGRAM_CACHE="${GCRAY_PROGRAM_CACHE:-locks}"
 cd "${GCRAY_BUILD_DIR:-$root/build}"
 # Four tests per core: many kernel tests spend most of their time waiting on small
 # launches and reads (their CPU time is a fraction of their wall time), so they overlap well.

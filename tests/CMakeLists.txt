@@ -15,10 +15,29 @@ set(GCRAY_TEST_OPT -O1)
 target_compile_options(gcray_test_support PRIVATE ${GCRAY_TEST_OPT})
 target_precompile_headers(gcray_test_support PRIVATE <gtest/gtest.h> <vector> <string>
                           <cmath> <cstdint> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
+# Eigen too where the model is built: most model/, io/ and train/ tests parse it (about 1.5 s
+# each); a runtime test only loads the larger header, a fraction of that.
+if(TARGET gcray_model)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  target_link_libraries(gcray_test_support PRIVATE Eigen3::Eigen)
+  target_precompile_headers(gcray_test_support PRIVATE <Eigen/Core> <Eigen/Geometry>)
+endif()
 
 # PoCL compiles kernels with LLVM; keeping its cache in the build tree makes reruns fast.
+# GCRAY_PROGRAM_CACHE=locks: the suite runs on a cold cache in CI, where storing program binaries
+# costs more than it saves (on PoCL, reading a binary back compiles a generic work-group
+# function of every kernel: 348 of the 601 kernel compiles of a cold run of the suite, none of
+# them ever launched).
+# The lock files still make parallel tests build each program once. The binary cache itself is
+# tested in tests/runtime/test_programs.cpp.
 set(GCRAY_TEST_ENV "POCL_CACHE_DIR=${CMAKE_BINARY_DIR}/pocl-cache"
-                   "GCRAY_CACHE_DIR=${CMAKE_BINARY_DIR}/gcray-cache" "POCL_MAX_PTHREAD_COUNT=2")
+                   "GCRAY_CACHE_DIR=${CMAKE_BINARY_DIR}/gcray-cache" "GCRAY_PROGRAM_CACHE=locks"
+                   "POCL_MAX_PTHREAD_COUNT=2")
+# Caution: gtest_discover_tests passes PROPERTIES on as one flat list, so of this list the
+# GoogleTest tests get POCL_CACHE_DIR only (CMake issues 17812, 23120; escaping the semicolons
+# does not survive its PRE_TEST script either). scripts/test.sh therefore exports the same
+# variables (scripts/env.sh and GCRAY_PROGRAM_CACHE=locks) before it runs ctest; the tests
+# added with set_tests_properties below get the whole list.
 
 # gcray_add_test(<name> <sources...>): one executable, each TEST registered with CTest.
 function(gcray_add_test name)

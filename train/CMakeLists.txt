@@ -12,3 +12,6 @@ target_link_libraries(gcray_train PUBLIC gcray_io Threads::Threads
                                   PRIVATE ${OpenCV_LIBS} nlohmann_json::nlohmann_json
                                           $<BUILD_INTERFACE:gcray_warnings>)
 set_target_properties(gcray_train PROPERTIES LINKER_LANGUAGE CXX)
+target_precompile_headers(gcray_train PRIVATE <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry>
+                          <filesystem> <vector> <string> <cmath> <algorithm>
+                          "${PROJECT_SOURCE_DIR}/runtime/context.hpp")

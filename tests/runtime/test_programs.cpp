@@ -149,6 +149,52 @@ TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
     fs::remove_all(root);
 }
 
+// GCRAY_PROGRAM_CACHE=locks (the test suite's mode): no binary is stored or loaded, but a build
+// still waits for another process building the same program, then builds it itself (from the
+// driver's cache, which that process filled).
+TEST(Programs, LocksModeWaitsForABuildAndStoresNoBinary) {
+    const fs::path dir =
+        fs::temp_directory_path() / ("gcray-cache-locks-test-" + std::to_string(getpid()));
+    fs::remove_all(dir);
+    setenv("GCRAY_PROGRAM_CACHE", "locks", 1);
+    setenv("GCRAY_CACHE_DIR", dir.c_str(), 1);
+    const std::string src = "__kernel void quad(__global float* x, const uint x_off, const int n) {"
+                            " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 4.0f; }";
+    Context probe;
+    EXPECT_FALSE(probe.programs().disk_policy().enabled);
+    EXPECT_TRUE(probe.programs().disk_policy().lock_builds);
+    const std::string key = probe.programs().key(src, {});
+    fs::create_directories(dir);
+    const int fd = ::open(probe.programs().lock_path(key).c_str(), O_RDWR | O_CREAT, 0644);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::flock(fd, LOCK_EX), 0);
+    std::atomic<bool> done{false};
+    std::size_t builds = 99, hits = 99;
+    std::vector<float> out;
+    std::thread waiter([&] {
+        Context c;
+        const Kernel& k = c.kernel_from_source("locks", src, "quad");
+        builds = c.programs().builds();
+        hits = c.programs().disk_hits();
+        Tensor t = test::upload(c, {1.f, 2.f});
+        c.launch(k, Range(2), Range(1), t, 2);
+        out = test::download(c, t);
+        done = true;
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    EXPECT_FALSE(done) << "the build did not wait for the lock";
+    ::flock(fd, LOCK_UN);
+    ::close(fd);
+    waiter.join();
+    EXPECT_EQ(builds, 1u);
+    EXPECT_EQ(hits, 0u);
+    EXPECT_EQ(out, (std::vector<float>{4.f, 8.f}));
+    EXPECT_FALSE(fs::exists(probe.programs().binary_path(key)));
+    unsetenv("GCRAY_PROGRAM_CACHE");
+    unsetenv("GCRAY_CACHE_DIR");
+    fs::remove_all(dir);
+}
+
 TEST(Programs, KernelDirOverridesEmbeddedSource) {
     const fs::path dir = fs::temp_directory_path() / ("gcray-kdir-" + std::to_string(getpid()));
     fs::create_directories(dir);
