@@ -92,6 +92,28 @@ TEST(Programs, DiskCacheRoundTripsABinary) {
     fs::remove_all(dir);
 }
 
+// A thread with its own context (as another process would be) that gets kernel `name` of `src`
+// and runs it on {1, 2}; what its program cache did is read after join().
+struct CacheWaiter {
+    std::atomic<bool> done{false};
+    std::size_t builds = 99, hits = 99;
+    std::vector<float> out;
+    std::thread thread;
+    CacheWaiter(const std::string& label, const std::string& src, const std::string& name) {
+        thread = std::thread([this, label, src, name] {
+            Context c;
+            const Kernel& k = c.kernel_from_source(label, src, name);
+            builds = c.programs().builds();
+            hits = c.programs().disk_hits();
+            Tensor t = test::upload(c, {1.f, 2.f});
+            c.launch(k, Range(2), Range(1), t, 2);
+            out = test::download(c, t);
+            done = true;
+        });
+    }
+    void join() { thread.join(); }
+};
+
 // A builder of a program holds its key's lock file; another process (here a thread with its own
 // context) that misses the binary waits on the lock and then loads what the builder stored
 // instead of compiling the program again.
@@ -122,28 +144,16 @@ TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
     const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT, 0644);
     ASSERT_GE(fd, 0);
     ASSERT_EQ(::flock(fd, LOCK_EX), 0);
-    std::atomic<bool> done{false};
-    std::size_t builds = 99, hits = 99;
-    std::vector<float> out;
-    std::thread waiter([&] {
-        Context c;
-        const Kernel& k = c.kernel_from_source("lock", src, "thrice");
-        builds = c.programs().builds();
-        hits = c.programs().disk_hits();
-        Tensor t = test::upload(c, {1.f, 2.f});
-        c.launch(k, Range(2), Range(1), t, 2);
-        out = test::download(c, t);
-        done = true;
-    });
+    CacheWaiter waiter("lock", src, "thrice");
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    EXPECT_FALSE(done) << "the waiter did not wait for the lock";
+    EXPECT_FALSE(waiter.done) << "the waiter did not wait for the lock";
     fs::copy_file(made, wanted); // the builder stores its binary, then lets go
     ::flock(fd, LOCK_UN);
     ::close(fd);
     waiter.join();
-    EXPECT_EQ(builds, 0u);
-    EXPECT_EQ(hits, 1u);
-    EXPECT_EQ(out, (std::vector<float>{3.f, 6.f}));
+    EXPECT_EQ(waiter.builds, 0u);
+    EXPECT_EQ(waiter.hits, 1u);
+    EXPECT_EQ(waiter.out, (std::vector<float>{3.f, 6.f}));
     unsetenv("GCRAY_PROGRAM_CACHE");
     unsetenv("GCRAY_CACHE_DIR");
     fs::remove_all(root);
@@ -168,27 +178,15 @@ TEST(Programs, LocksModeWaitsForABuildAndStoresNoBinary) {
     const int fd = ::open(probe.programs().lock_path(key).c_str(), O_RDWR | O_CREAT, 0644);
     ASSERT_GE(fd, 0);
     ASSERT_EQ(::flock(fd, LOCK_EX), 0);
-    std::atomic<bool> done{false};
-    std::size_t builds = 99, hits = 99;
-    std::vector<float> out;
-    std::thread waiter([&] {
-        Context c;
-        const Kernel& k = c.kernel_from_source("locks", src, "quad");
-        builds = c.programs().builds();
-        hits = c.programs().disk_hits();
-        Tensor t = test::upload(c, {1.f, 2.f});
-        c.launch(k, Range(2), Range(1), t, 2);
-        out = test::download(c, t);
-        done = true;
-    });
+    CacheWaiter waiter("locks", src, "quad");
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
-    EXPECT_FALSE(done) << "the build did not wait for the lock";
+    EXPECT_FALSE(waiter.done) << "the build did not wait for the lock";
     ::flock(fd, LOCK_UN);
     ::close(fd);
     waiter.join();
-    EXPECT_EQ(builds, 1u);
-    EXPECT_EQ(hits, 0u);
-    EXPECT_EQ(out, (std::vector<float>{4.f, 8.f}));
+    EXPECT_EQ(waiter.builds, 1u);
+    EXPECT_EQ(waiter.hits, 0u);
+    EXPECT_EQ(waiter.out, (std::vector<float>{4.f, 8.f}));
     EXPECT_FALSE(fs::exists(probe.programs().binary_path(key)));
     unsetenv("GCRAY_PROGRAM_CACHE");
     unsetenv("GCRAY_CACHE_DIR");
