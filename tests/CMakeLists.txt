@@ -15,8 +15,8 @@ set(GCRAY_TEST_OPT -O1)
 target_compile_options(gcray_test_support PRIVATE ${GCRAY_TEST_OPT})
 target_precompile_headers(gcray_test_support PRIVATE <gtest/gtest.h> <vector> <string>
                           <cmath> <cstdint> <functional> "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
-# Eigen too where the model is built: most model/, io/ and train/ tests parse it (about 1.5 s
-# each); a runtime test only loads the larger header, a fraction of that.
+# Eigen too where the model is built: most model/, io/ and train/ tests parse it (four model
+# tests measured 17.3 -> 13.7 CPU s with it); runtime and ops tests compiled no slower.
 if(TARGET gcray_model)
   find_package(Eigen3 3.3 REQUIRED NO_MODULE)
   target_link_libraries(gcray_test_support PRIVATE Eigen3::Eigen)

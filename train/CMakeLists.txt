@@ -12,6 +12,5 @@ target_link_libraries(gcray_train PUBLIC gcray_io Threads::Threads
                                   PRIVATE ${OpenCV_LIBS} nlohmann_json::nlohmann_json
                                           $<BUILD_INTERFACE:gcray_warnings>)
 set_target_properties(gcray_train PROPERTIES LINKER_LANGUAGE CXX)
-target_precompile_headers(gcray_train PRIVATE <nlohmann/json.hpp> <Eigen/Core> <Eigen/Geometry>
-                          <filesystem> <vector> <string> <cmath> <algorithm>
-                          "${PROJECT_SOURCE_DIR}/runtime/context.hpp")
+# No precompiled header here: one measured 50.1 -> 48.7 CPU s for the nine files and cost 6.9 s
+# to build (docs/ci.md), so it did not pay.
