@@ -29,14 +29,18 @@ expect 0 "step budget reached at step 40" train "${common[@]}" --run "$tmp/part"
 [[ -f "$tmp/part/checkpoints/step_00000040.safetensors" ]] || { echo "FAIL: no checkpoint at the step budget"; fail=1; }
 expect 2 "stop_at_step must be in" train --resume "$tmp/part" --stop-at-step 301
 
-# SIGKILL at some point after the first periodic checkpoints (every ~0.1 s), then resume.
+# SIGKILL at some point after the first periodic checkpoints (every ~0.1 s), then resume. The
+# waits below end as soon as the run gets there; their bound (150 s) only has to outlast a cold
+# kernel build on a loaded machine, where 10 s once did not (the kill then came before any
+# checkpoint existed).
+wait_for() { # CONDITION...: polls it every 50 ms for up to 150 s
+    for _ in $(seq 1 3000); do "$@" && return 0; sleep 0.05; done
+    return 1
+}
 "$gcray" train "${common[@]}" --run "$tmp/killed" --checkpoint-minutes 0.002 >"$tmp/k.log" 2>&1 &
 pid=$!
-for _ in $(seq 1 200); do
-    n=$(ls "$tmp/killed/checkpoints" 2>/dev/null | grep -c '^step_.*safetensors$')
-    [[ $n -ge 2 ]] && break
-    sleep 0.05
-done
+two_checkpoints() { [[ $(ls "$tmp/killed/checkpoints" 2>/dev/null | grep -c '^step_.*safetensors$') -ge 2 ]]; }
+wait_for two_checkpoints || echo "note: no two checkpoints within 150 s"
 kill -9 $pid 2>/dev/null
 wait $pid 2>/dev/null
 last=$(ls "$tmp/killed/checkpoints" | grep '^step_' | sort | tail -1)
@@ -137,10 +141,7 @@ expect 1 "mesh-resolution" eval --data "$tmp/ds" --method floor --mesh-resolutio
 # SIGTERM: a checkpoint, exit 0, "stopped by signal".
 "$gcray" train "${common[@]}" --steps 100000 --run "$tmp/term" >"$tmp/t.log" 2>&1 &
 pid=$!
-for _ in $(seq 1 200); do
-    grep -q '^step ' "$tmp/t.log" 2>/dev/null && break
-    sleep 0.05
-done
+wait_for grep -q '^step ' "$tmp/t.log" || echo "note: no step line within 150 s"
 kill -TERM $pid
 wait $pid
 rc=$?
