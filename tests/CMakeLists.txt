@@ -171,6 +171,15 @@ if(TARGET gcray_io)
                        --eik-step 0.05)
 endif()
 
+# The scripts behind docs/results.md's tables that compute something (plain python3).
+find_program(GCRAY_SCRIPTS_PYTHON3 python3)
+if(GCRAY_SCRIPTS_PYTHON3)
+  add_test(NAME scripts.paired_bootstrap
+           COMMAND ${GCRAY_SCRIPTS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/scripts/paired_bootstrap_test.py
+                   ${PROJECT_SOURCE_DIR}/scripts/paired_bootstrap.py)
+  set_tests_properties(scripts.paired_bootstrap PROPERTIES TIMEOUT 120)
+endif()
+
 # The command-line tool's exit codes and messages (not part of the kernels-only build).
 if(TARGET gcray)
   add_test(NAME cli.exit_codes COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/exit_codes.sh
