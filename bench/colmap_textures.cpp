@@ -9,11 +9,15 @@
 // independent draws (variant "solid/iid") and --baseline the colours used before the textures
 // (uniform albedo; checker on procedural objects). Host + OpenCL; runs Debian's colmap.
 //
-// The mapper's inlier thresholds are lowered for these small images (kSmallImageMapper), unless
-// --default-mapper: its defaults suit images of thousands of features, while a 256 x 256 view of
-// an object yields ~300, so that at the ~25 degrees between neighbouring views of a 30-view rig
-// (any 30 views of the -10..60 degree band are about that far apart) too few of them survive
-// as inliers to 3-D points for the default 30 and the capture falls apart into partial models.
+// The mapper's inlier thresholds are lowered for these small images (kSmallImageMapper), and the
+// matcher runs guided matching with 10 inliers a pair (kSmallImageMatcher), unless
+// --default-mapper: COLMAP's defaults suit images of thousands of features, while a 256 x 256
+// view of an object yields ~200-300, so that at the ~25 degrees between neighbouring views of a
+// 30-view rig (any 30 views of the -10..60 degree band are about that far apart) too few of them
+// survive as inliers for the default 30 (mapper) and 15 (matcher), and the capture falls apart
+// into partial models. Guided matching re-matches each pair under its two-view geometry, which
+// recovers the matches the ratio test drops on repetitive texture: on the thin CGAL meshes
+// (armadillo, camel) it took registration from 10-12 to 24-30 of 30 views.
 #include "bench/support/bench_util.hpp"
 #include "io/cgal_data.hpp"
 #include "io/colmap_runner.hpp"
@@ -61,12 +65,16 @@ const char* const kUsage =
     "  --threads T   COLMAP threads (default 2)\n"
     "  --timeout S   per colmap step (default 600)\n"
     "  --work DIR    keep the images and COLMAP logs there (default: a temporary folder)\n"
-    "  --default-mapper  COLMAP's own mapper thresholds (default: lowered for small images)\n";
+    "  --default-mapper  COLMAP's own matcher and mapper thresholds (default: set for small\n"
+    "                images, and guided matching)\n";
 
 // Mapper thresholds for ~300 features per view (COLMAP's defaults: 30, 0.25, 100).
 const std::vector<std::string> kSmallImageMapper = {"--Mapper.abs_pose_min_num_inliers",  "15",
                                                     "--Mapper.abs_pose_min_inlier_ratio", "0.15",
                                                     "--Mapper.init_min_num_inliers",      "50"};
+// Matcher settings for the same images (COLMAP's defaults: guided matching off, 15 inliers).
+const std::vector<std::string> kSmallImageMatcher = {"--SiftMatching.guided_matching", "1",
+                                                     "--SiftMatching.min_num_inliers", "10"};
 
 struct Args {
     int objects = 10, views = 30, size = 256, threads = 2;
@@ -177,8 +185,10 @@ void run_capture(const std::string& name, const std::string& variant, const rend
     options.num_threads = args.threads;
     options.step_timeout_s = args.timeout_s;
     options.single_camera = false; // the rigs draw a field of view per view
-    if (!args.default_mapper)
+    if (!args.default_mapper) {
         options.mapper_args = kSmallImageMapper;
+        options.matcher_args = kSmallImageMatcher;
+    }
     options.log_path = (dir / "colmap.log").string();
     fs::remove(options.log_path);
     const io::ColmapResult r = io::run_colmap_on_files(files, indices, options);
@@ -213,7 +223,8 @@ int main(int argc, char** argv) {
         bench::print_banner(ctx, "COLMAP on dense captures of solid-textured scenes");
         std::printf("%d views of %dx%d per capture, COLMAP %d threads, mapper thresholds %s\n\n",
                     args.views, args.size, args.size, args.threads,
-                    args.default_mapper ? "COLMAP's defaults" : "for small images");
+                    args.default_mapper ? "COLMAP's defaults"
+                                        : "for small images (and guided matching)");
         std::printf("%-16s %-10s %-10s %7s %8s %9s %8s  %s\n", "scene", "variant", "status", "reg",
                     "rot@15", "features", "wall_s", "reason");
         render::Renderer renderer(ctx);

@@ -255,7 +255,10 @@ class ColmapRun {
                                           "--output_path", text.string(), "--output_type", "TXT"}))
                 return;
             try {
-                ColmapModel m = read_colmap_text(text.string());
+                // An image the mapper left with a degenerate camera counts as unregistered.
+                ColmapReadOptions read;
+                read.drop_invalid_cameras = true;
+                ColmapModel m = read_colmap_text(text.string(), read);
                 if (!best || m.cameras.views.size() > best->cameras.views.size())
                     best = std::move(m);
             } catch (const std::exception& e) {

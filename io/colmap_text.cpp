@@ -224,7 +224,7 @@ std::map<int, Intrinsics> read_cameras(const std::string& path,
 }
 
 void read_images(const std::string& path, const std::map<int, Intrinsics>& intrinsics,
-                 ColmapModel& model) {
+                 const ColmapReadOptions& options, ColmapModel& model) {
     const std::string text = read_file_bytes(path);
     const std::vector<Line> lines = read_lines(text);
     std::set<int> seen;
@@ -256,7 +256,15 @@ void read_images(const std::string& path, const std::map<int, Intrinsics>& intri
         view.camera.K = cam->second.K;
         view.camera.width = cam->second.width;
         view.camera.height = cam->second.height;
-        check_camera(view.camera, r.where() + ": image " + std::to_string(image_id));
+        bool valid = true;
+        try {
+            check_camera(view.camera, r.where() + ": image " + std::to_string(image_id));
+        } catch (const InvalidArgument& e) {
+            if (!options.drop_invalid_cameras)
+                throw;
+            model.cameras.warnings.push_back(std::string(e.what()) + "; image left out");
+            valid = false;
+        }
 
         // The POINTS2D line that belongs to this image (COLMAP writes it, blank when empty).
         // Its fields come in (X, Y, POINT3D_ID) triples; an image line (10 fields) in its place
@@ -268,6 +276,8 @@ void read_images(const std::string& path, const std::map<int, Intrinsics>& intri
                     .fail("expected the POINTS2D line (X Y POINT3D_ID triples) of image " +
                           std::to_string(image_id));
         }
+        if (!valid)
+            continue;
         model.cameras.views.push_back(std::move(view));
         model.image_ids.push_back(image_id);
     }
@@ -303,10 +313,10 @@ std::vector<ColmapPoint> read_points(const std::string& path) {
 
 } // namespace
 
-ColmapModel read_colmap_text(const std::string& folder) {
+ColmapModel read_colmap_text(const std::string& folder, const ColmapReadOptions& options) {
     ColmapModel model;
     const auto intrinsics = read_cameras(join(folder, "cameras.txt"), model.cameras.warnings);
-    read_images(join(folder, "images.txt"), intrinsics, model);
+    read_images(join(folder, "images.txt"), intrinsics, options, model);
     model.points = read_points(join(folder, "points3D.txt"));
     return model;
 }

@@ -38,11 +38,19 @@ struct ColmapModel {
     std::vector<ColmapPoint> points;
 };
 
+struct ColmapReadOptions {
+    // An image whose camera check_camera rejects (COLMAP's bundle adjustment can leave a
+    // registered image with a negative focal length) is left out with a warning naming its line,
+    // instead of failing the whole model: for reading COLMAP's own output, where such an image
+    // is a failed registration. Files a user hands in keep the strict default.
+    bool drop_invalid_cameras = false;
+};
+
 // Reads <folder>/cameras.txt, images.txt and points3D.txt. Throws InvalidArgument naming the file
 // and line for a missing file, a line with too few or malformed fields, NaN/inf, an unsupported
 // camera model, a duplicate id, an image referring to an unknown camera, a zero quaternion, or a
-// camera that check_camera rejects.
-ColmapModel read_colmap_text(const std::string& folder);
+// camera that check_camera rejects (unless options.drop_invalid_cameras).
+ColmapModel read_colmap_text(const std::string& folder, const ColmapReadOptions& options = {});
 
 // Writes the three files into `folder` (which must exist), each atomically. Throws
 // InvalidArgument naming the file and camera index for a camera that check_camera rejects, a K

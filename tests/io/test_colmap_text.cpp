@@ -230,3 +230,27 @@ TEST(ColmapText, WriterRejectsWhatColmapCannotHold) {
         },
         {"missing", "does not exist"});
 }
+
+// COLMAP's own output can register an image with a degenerate camera (its bundle adjustment left
+// a focal length negative): strict reading refuses the model, drop_invalid_cameras reads the
+// rest and says which image it left out.
+TEST(ColmapText, DropInvalidCamerasLeavesOutOnlyThoseImages) {
+    ScratchDir dir;
+    write_model(dir, "1 SIMPLE_PINHOLE 64 48 100 32 24\n2 SIMPLE_PINHOLE 64 48 -1.2e7 32 24\n",
+                "1 1 0 0 0 0 0 1 1 a.png\n\n"
+                "2 1 0 0 0 0 0 1 2 b.png\n1 2 -1\n"
+                "3 1 0 0 0 0.5 0 1 1 c.png\n\n");
+    expect_invalid([&] { read_colmap_text(dir.str()); }, {dir.file("images.txt") + ":3", "focal"});
+    gcray::io::ColmapReadOptions options;
+    options.drop_invalid_cameras = true;
+    const auto model = read_colmap_text(dir.str(), options);
+    ASSERT_EQ(model.cameras.views.size(), 2u);
+    EXPECT_EQ(model.cameras.views[0].image, "a.png");
+    EXPECT_EQ(model.cameras.views[1].image, "c.png");
+    EXPECT_EQ(model.cameras.views[1].camera.t.x(), 0.5); // TX of its line
+    EXPECT_EQ(model.image_ids, (std::vector<int>{1, 3}));
+    ASSERT_EQ(model.cameras.warnings.size(), 1u);
+    EXPECT_NE(model.cameras.warnings[0].find("images.txt:3: image 2"), std::string::npos)
+        << model.cameras.warnings[0];
+    EXPECT_NE(model.cameras.warnings[0].find("left out"), std::string::npos);
+}
