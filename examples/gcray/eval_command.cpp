@@ -32,7 +32,8 @@ namespace fs = std::filesystem;
 const char* kHelp =
     "usage: gcray eval --data DIR --method M [--method M ...] [--views A:B] [--subsets K]\n"
     "                  [--seed S] [--out FILE.json] [--markdown FILE.md] [--colmap-timeout S]\n"
-    "                  [--colmap-threads T] [--colmap-mapper-arg A ...] [--json]\n"
+    "                  [--colmap-threads T] [--colmap-matcher-arg A ...]\n"
+    "                  [--colmap-mapper-arg A ...] [--json]\n"
     "       gcray eval --merge A.json --merge B.json [...] [--out FILE.json] [--markdown FILE.md]\n"
     "                  [--json]\n\n"
     "Scores pose sources on the scenes listed in DIR/dataset.json (gcray render's layout):\n"
@@ -74,6 +75,9 @@ const char* kHelp =
     "  --colmap-threads T         COLMAP threads (default 2)\n"
     "  --colmap-single-camera     one camera shared by all views (default: one per view, as\n"
     "                             gcray render's rigs draw a field of view per view)\n"
+    "  --colmap-matcher-arg A     pass A on to `colmap exhaustive_matcher` (likewise, e.g.\n"
+    "                             --colmap-matcher-arg --SiftMatching.guided_matching\n"
+    "                             --colmap-matcher-arg 1)\n"
     "  --colmap-mapper-arg A      pass A on to `colmap mapper` (repeat it, one word each, e.g.\n"
     "                             --colmap-mapper-arg --Mapper.init_min_num_inliers\n"
     "                             --colmap-mapper-arg 15)\n"
@@ -257,6 +261,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
         }
     const std::vector<std::string> method_specs = take_repeated(args, "method", false);
     const std::vector<std::string> merge = take_repeated(args, "merge", false);
+    const std::vector<std::string> matcher_args = take_repeated(args, "colmap-matcher-arg", true);
     const std::vector<std::string> mapper_args = take_repeated(args, "colmap-mapper-arg", true);
     const Options opt(args, {"help", "json", "colmap-single-camera"},
                       {"data", "views", "subsets", "seed", "out", "markdown", "colmap-timeout",
@@ -300,6 +305,7 @@ int run_eval(const std::vector<std::string>& raw_args) {
     if (threads < 1 || threads > 256)
         throw UsageError("--colmap-threads needs 1 .. 256");
     colmap.num_threads = static_cast<int>(threads);
+    colmap.matcher_args = matcher_args;
     colmap.mapper_args = mapper_args;
     // gcray render's rigs draw a field of view per view, so by default COLMAP estimates one
     // camera per image, as for photos of unknown zoom; one shared camera would be a wrong model.

@@ -2,8 +2,8 @@
 # Checks `gcray eval`: --help, an unknown method (exit 1), a missing dataset (exit 2, naming
 # dataset.json), and a small end-to-end run on two rendered scenes (N 2:3, 2 subsets, gt-noise)
 # that prints the tables with exact ones for the noiseless source and writes JSON and Markdown;
-# --merge of two separate runs equal to the joint run, and its refusals; --colmap-mapper-arg
-# reaching a (fake) colmap's mapper.
+# --merge of two separate runs equal to the joint run, and its refusals; --colmap-matcher-arg
+# and --colmap-mapper-arg reaching a (fake) colmap's matcher and mapper.
 # Usage: eval_command.sh <path-to-gcray>
 set -u
 gcray="$1"
@@ -70,11 +70,14 @@ mkdir -p "$tmp/bin"
 printf '#!/bin/sh\necho "$@" >>"%s/colmap-calls"\nexit 0\n' "$tmp" >"$tmp/bin/colmap"
 chmod +x "$tmp/bin/colmap"
 out=$(PATH="$tmp/bin:$PATH" "$gcray" eval --data "$data" --method colmap --views 2 --subsets 1 \
-    --colmap-mapper-arg --Mapper.init_min_num_inliers --colmap-mapper-arg=15 2>"$tmp/err")
+    --colmap-mapper-arg --Mapper.init_min_num_inliers --colmap-mapper-arg=15 \
+    --colmap-matcher-arg --SiftMatching.guided_matching --colmap-matcher-arg 1 2>"$tmp/err")
 rc=$?
 [[ $rc -eq 0 ]] || { echo "FAIL: eval with a model-less colmap exited $rc: $(cat "$tmp/err")"; fail=1; }
 grep -q "^mapper .*--Mapper.init_min_num_inliers 15" "$tmp/colmap-calls" ||
     { echo "FAIL: mapper args not passed: $(cat "$tmp/colmap-calls" 2>&1)"; fail=1; }
+grep -q "^exhaustive_matcher .*--SiftMatching.guided_matching 1" "$tmp/colmap-calls" ||
+    { echo "FAIL: matcher args not passed: $(cat "$tmp/colmap-calls" 2>&1)"; fail=1; }
 grep -qF -- "| colmap | 0.000 |" <<<"$out" || { echo "FAIL: colmap misses not scored: $out"; fail=1; }
 # One camera per view by default (the rigs' fields of view differ), one shared on request.
 grep -q "^feature_extractor .*--ImageReader.single_camera 0" "$tmp/colmap-calls" ||
@@ -85,6 +88,7 @@ PATH="$tmp/bin:$PATH" "$gcray" eval --data "$data" --method colmap --views 2 --s
 grep -q "^feature_extractor .*--ImageReader.single_camera 1" "$tmp/colmap-calls" ||
     { echo "FAIL: --colmap-single-camera did not reach COLMAP"; fail=1; }
 expect 1 "colmap-mapper-arg needs a value" eval --data "$data" --method colmap --colmap-mapper-arg
+expect 1 "colmap-matcher-arg needs a value" eval --data "$data" --method colmap --colmap-matcher-arg
 
 # A scene whose cameras.json is damaged is named.
 echo "{" >"$data/proc_000001/cameras.json"
