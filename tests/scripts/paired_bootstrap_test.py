@@ -4,6 +4,7 @@
 protocol are refused. Usage: paired_bootstrap_test.py <path to scripts/paired_bootstrap.py>"""
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -79,6 +80,7 @@ check(rc != 0 and "seed" in out, "another protocol not refused: %d %s" % (rc, ou
 rc, out = run(good, os.path.join(tmp, "missing.json"))
 check(rc != 0 and "missing.json" in out, "a missing report not named: %d %s" % (rc, out))
 
+shutil.rmtree(tmp, ignore_errors=True)
 for f in failures:
     print("FAIL:", f)
 sys.exit(1 if failures else 0)
