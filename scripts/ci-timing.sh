@@ -39,6 +39,8 @@ phase install ./scripts/install-deps.sh
 phase build ./scripts/build.sh -DCMAKE_CXX_COMPILER_LAUNCHER="$clone/.time-compile" \
   -DCMAKE_C_COMPILER_LAUNCHER="$clone/.time-compile"
 source scripts/env.sh
+# What scripts/test.sh sets before its ctest (docs/ci.md: no program binaries in the suite).
+export GCRAY_PROGRAM_CACHE="${GCRAY_PROGRAM_CACHE:-locks}"
 phase test bash -c "cd build && ctest -j $((4 * $(nproc))) --output-on-failure >../ctest.log || echo \"== some tests FAILED (ctest.log)\""
 echo "== $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores"
 cat phases.txt
