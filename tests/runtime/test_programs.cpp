@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <thread>
 
 #include <fcntl.h>
@@ -20,6 +21,48 @@
 
 using namespace gcray;
 namespace fs = std::filesystem;
+
+namespace {
+
+// A program-cache mode and a scratch cache folder for one test, both undone when it ends, even
+// by a failed ASSERT: the variables go back to what they were (scripts/test.sh sets
+// GCRAY_PROGRAM_CACHE for the whole suite) and the folder is removed.
+class ScopedProgramCache {
+  public:
+    ScopedProgramCache(const std::string& mode, const std::string& name)
+        : dir_(fs::temp_directory_path() / (name + "-" + std::to_string(getpid()))),
+          mode_(saved("GCRAY_PROGRAM_CACHE")), cache_dir_(saved("GCRAY_CACHE_DIR")) {
+        fs::remove_all(dir_);
+        setenv("GCRAY_PROGRAM_CACHE", mode.c_str(), 1);
+        use(dir_);
+    }
+    ~ScopedProgramCache() {
+        restore("GCRAY_PROGRAM_CACHE", mode_);
+        restore("GCRAY_CACHE_DIR", cache_dir_);
+        std::error_code ec;
+        fs::remove_all(dir_, ec);
+    }
+    ScopedProgramCache(const ScopedProgramCache&) = delete;
+    ScopedProgramCache& operator=(const ScopedProgramCache&) = delete;
+    const fs::path& dir() const { return dir_; }
+    void use(const fs::path& cache_dir) const { setenv("GCRAY_CACHE_DIR", cache_dir.c_str(), 1); }
+
+  private:
+    static std::optional<std::string> saved(const char* name) {
+        const char* v = std::getenv(name);
+        return v ? std::optional<std::string>(v) : std::nullopt;
+    }
+    static void restore(const char* name, const std::optional<std::string>& value) {
+        if (value)
+            setenv(name, value->c_str(), 1);
+        else
+            unsetenv(name);
+    }
+    fs::path dir_;
+    std::optional<std::string> mode_, cache_dir_;
+};
+
+} // namespace
 
 TEST(Programs, BuildFailureThrowsWithBuildLog) {
     Context& ctx = test::context();
@@ -61,11 +104,8 @@ TEST(Programs, SecondRequestIsServedFromMemory) {
 }
 
 TEST(Programs, DiskCacheRoundTripsABinary) {
-    const fs::path dir =
-        fs::temp_directory_path() / ("gcray-cache-test-" + std::to_string(getpid()));
-    fs::remove_all(dir);
-    setenv("GCRAY_PROGRAM_CACHE", "on", 1);
-    setenv("GCRAY_CACHE_DIR", dir.c_str(), 1);
+    const ScopedProgramCache cache("on", "gcray-cache-test");
+    const fs::path& dir = cache.dir();
     const std::string src =
         "__kernel void twice(__global float* x, const uint x_off, const int n) {"
         " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 2.0f; }";
@@ -87,9 +127,6 @@ TEST(Programs, DiskCacheRoundTripsABinary) {
         second.launch(k, Range(3), Range(1), t, 3);
         EXPECT_EQ(test::download(second, t), (std::vector<float>{2.f, 4.f, 6.f}));
     }
-    unsetenv("GCRAY_PROGRAM_CACHE");
-    unsetenv("GCRAY_CACHE_DIR");
-    fs::remove_all(dir);
 }
 
 // A thread with its own context (as another process would be) that gets kernel `name` of `src`
@@ -118,15 +155,13 @@ struct CacheWaiter {
 // context) that misses the binary waits on the lock and then loads what the builder stored
 // instead of compiling the program again.
 TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
-    const fs::path root =
-        fs::temp_directory_path() / ("gcray-cache-lock-test-" + std::to_string(getpid()));
-    fs::remove_all(root);
+    const ScopedProgramCache cache("on", "gcray-cache-lock-test");
+    const fs::path& root = cache.dir();
     const std::string src =
         "__kernel void thrice(__global float* x, const uint x_off, const int n) {"
         " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 3.0f; }";
-    setenv("GCRAY_PROGRAM_CACHE", "on", 1);
     // The binary a builder would store, made in a directory of its own.
-    setenv("GCRAY_CACHE_DIR", (root / "made").c_str(), 1);
+    cache.use(root / "made");
     std::string key, made, wanted, lock;
     {
         Context maker;
@@ -135,7 +170,7 @@ TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
         made = maker.programs().binary_path(key);
     }
     ASSERT_TRUE(fs::exists(made));
-    setenv("GCRAY_CACHE_DIR", (root / "shared").c_str(), 1);
+    cache.use(root / "shared");
     Context probe;
     wanted = probe.programs().binary_path(key);
     lock = probe.programs().lock_path(key);
@@ -154,20 +189,14 @@ TEST(Programs, ABuildInProgressIsWaitedForNotRepeated) {
     EXPECT_EQ(waiter.builds, 0u);
     EXPECT_EQ(waiter.hits, 1u);
     EXPECT_EQ(waiter.out, (std::vector<float>{3.f, 6.f}));
-    unsetenv("GCRAY_PROGRAM_CACHE");
-    unsetenv("GCRAY_CACHE_DIR");
-    fs::remove_all(root);
 }
 
 // GCRAY_PROGRAM_CACHE=locks (the test suite's mode): no binary is stored or loaded, but a build
 // still waits for another process building the same program, then builds it itself (from the
 // driver's cache, which that process filled).
 TEST(Programs, LocksModeWaitsForABuildAndStoresNoBinary) {
-    const fs::path dir =
-        fs::temp_directory_path() / ("gcray-cache-locks-test-" + std::to_string(getpid()));
-    fs::remove_all(dir);
-    setenv("GCRAY_PROGRAM_CACHE", "locks", 1);
-    setenv("GCRAY_CACHE_DIR", dir.c_str(), 1);
+    const ScopedProgramCache cache("locks", "gcray-cache-locks-test");
+    const fs::path& dir = cache.dir();
     const std::string src = "__kernel void quad(__global float* x, const uint x_off, const int n) {"
                             " x += x_off; int i = get_global_id(0); if (i < n) x[i] *= 4.0f; }";
     Context probe;
@@ -188,9 +217,6 @@ TEST(Programs, LocksModeWaitsForABuildAndStoresNoBinary) {
     EXPECT_EQ(waiter.hits, 0u);
     EXPECT_EQ(waiter.out, (std::vector<float>{4.f, 8.f}));
     EXPECT_FALSE(fs::exists(probe.programs().binary_path(key)));
-    unsetenv("GCRAY_PROGRAM_CACHE");
-    unsetenv("GCRAY_CACHE_DIR");
-    fs::remove_all(dir);
 }
 
 TEST(Programs, KernelDirOverridesEmbeddedSource) {
